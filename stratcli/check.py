@@ -1,0 +1,606 @@
+"""Independent re-check of a saved plan against its model file.
+
+Nothing here is shared with the planner: the model is loaded from the MJCF written next to
+the plan, every gap is recomputed by brute force (`mj_kinematics`, then `mj_geomDistance`
+over every geom pair of every pair), and each rule of the stratified formulation is
+checked on the waypoints and on the midpoints between them. See `docs/plan-format.md`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from stratcli.errors import PlanError
+from stratcli.plan import PairRecord, Plan, load_plan, plan_model_path
+
+__all__ = ["CheckReport", "check_plan", "check_plan_model"]
+
+_SLACK = 1e-6  # numerical slack on equalities and bounds [m or rad]
+_GOAL_SLACK = 1e-9
+_DISTMAX = 1e3  # large enough that every gap is computed, not cut off [m]
+_MOVE_EPS = 1e-9  # a passive tangent coordinate changing by more than this moves [m or rad]
+_CONE_REL_SLACK = 2e-3  # cone slack relative to |v|
+_CONE_ABS_SLACK = 1e-7  # [m]
+_DEGENERATE = 1e-9  # witness points closer than this give no normal [m]
+_KEEP = 50  # violation messages kept in the report
+_MOVES = ("free", "within", "make", "break")
+_STATUSES = ("solved", "time_limit", "node_limit", "failed")
+
+_FREE = int(mujoco.mjtJoint.mjJNT_FREE)
+_BALL = int(mujoco.mjtJoint.mjJNT_BALL)
+
+
+@dataclass(frozen=True)
+class CheckReport:
+    """The result of re-checking a plan.
+
+    Attributes:
+        ok: True when no rule is violated.
+        violations: The first 50 violation messages, in the order found.
+        violation_count: How many violations there are in all.
+        checked_waypoints: Waypoints whose configuration could be evaluated.
+        checked_midpoints: Midpoints between consecutive waypoints that were evaluated.
+        makes: Contacts made along the path, recomputed from the waypoint labels.
+        breaks: Contacts broken along the path, recomputed from the waypoint labels.
+        max_penetration: Deepest penetration over waypoints and midpoints, max(0, -gap) [m].
+    """
+
+    ok: bool
+    violations: list[str]
+    violation_count: int
+    checked_waypoints: int
+    checked_midpoints: int
+    makes: int
+    breaks: int
+    max_penetration: float
+
+    def summary(self) -> str:
+        """One line: verdict, counts, and the deepest penetration."""
+        verdict = "ok" if self.ok else f"{self.violation_count} violation(s)"
+        return (
+            f"{verdict}: {self.checked_waypoints} waypoints, {self.checked_midpoints} "
+            f"midpoints, {self.makes} makes, {self.breaks} breaks, max penetration "
+            f"{self.max_penetration:.3g} m"
+        )
+
+
+def check_plan(path: str | os.PathLike[str]) -> CheckReport:
+    """Re-check the plan file at `path` against the model file it names.
+
+    Args:
+        path: The plan file (JSON).
+
+    Returns:
+        The report; `ok` is False when any rule is violated.
+
+    Raises:
+        PlanError: The plan cannot be read, or its model file is missing or does not compile.
+    """
+    plan_path = Path(path)
+    plan = load_plan(plan_path)
+    model_path = plan_model_path(plan, plan_path)
+    if not model_path.is_file():
+        raise PlanError(
+            f"The model file {model_path} of plan {plan_path} does not exist; a plan is saved "
+            f"with its model ('model': {plan.model!r}), so it was moved or deleted."
+        )
+    try:
+        model = mujoco.MjModel.from_xml_path(str(model_path))
+    except ValueError as e:
+        raise PlanError(
+            f"The model file {model_path} of plan {plan_path} does not compile: {e}"
+        ) from None
+    return check_plan_model(plan, model)
+
+
+def check_plan_model(plan: Plan, model: mujoco.MjModel) -> CheckReport:
+    """Re-check an in-memory plan against a compiled model (what `check_plan` does after loading).
+
+    Args:
+        plan: The plan.
+        model: The model it was planned in.
+
+    Returns:
+        The report.
+    """
+    return _Checker(plan, model).run()
+
+
+# --- internals ------------------------------------------------------------------------------
+
+
+def _g(x: float) -> str:
+    return f"{x:.6g}"
+
+
+def _wrap(angle: float) -> float:
+    """Wrap an angle to [-pi, pi) [rad]."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _quat_angle(q: np.ndarray, target: np.ndarray) -> float:
+    """Rotation angle between two (not necessarily unit) quaternions [rad]."""
+    nq, nt = float(np.linalg.norm(q)), float(np.linalg.norm(target))
+    if nq == 0.0 or nt == 0.0:
+        return math.pi
+    c = min(1.0, abs(float(q @ target)) / (nq * nt))
+    return 2.0 * math.acos(c)
+
+
+@dataclass(frozen=True)
+class _Pair:
+    """A plan pair resolved against the model."""
+
+    rec: PairRecord
+    index: int
+    body1: int
+    body2: int
+    geoms: tuple[tuple[int, int], ...]  # every (geom of body1, geom of body2)
+    object_side: int  # 2: body2 carries a passive joint, 1: body1 does, 0: neither
+
+
+@dataclass
+class _Eval:
+    """Gaps of every pair at one configuration, with the argmin witness points and poses."""
+
+    phi: np.ndarray  # (npairs,) [m]
+    fromto: np.ndarray  # (npairs, 6) witness points of the argmin geom pair (world) [m]
+    xpos: np.ndarray  # (nbody, 3)
+    xmat: np.ndarray  # (nbody, 9)
+
+
+class _Checker:
+    """Owns one MjData and walks the plan once; `run` returns the report."""
+
+    def __init__(self, plan: Plan, model: mujoco.MjModel) -> None:
+        self.plan = plan
+        self.m = model
+        self.d = mujoco.MjData(model)
+        self.tol = float(plan.contact_tol)
+        self.messages: list[str] = []
+        self.count = 0
+        self.max_pen = 0.0
+        self.pairs: list[_Pair] = []
+        self.by_name: dict[str, _Pair] = {}
+        self.passive_dofs = np.zeros(0, dtype=int)
+        self.locked: list[tuple[str, int, float]] = []  # (joint name, qpos address, value)
+
+    def bad(self, message: str) -> None:
+        self.count += 1
+        if len(self.messages) < _KEEP:
+            self.messages.append(message)
+
+    # --- resolution of names -----------------------------------------------------------
+
+    def _id(self, kind: mujoco.mjtObj, name: str) -> int:
+        return int(mujoco.mj_name2id(self.m, kind, name))
+
+    def _resolve_geoms(self, rec: PairRecord, side: int) -> list[int] | None:
+        names = rec.geoms1 if side == 1 else rec.geoms2
+        ids = rec.geom_ids1 if side == 1 else rec.geom_ids2
+        out: list[int] = []
+        for i, (name, gid) in enumerate(zip(names, ids, strict=True)):
+            if name:
+                found = self._id(mujoco.mjtObj.mjOBJ_GEOM, name)
+                if found < 0:
+                    self.bad(f"pair '{rec.name}': geoms{side}[{i}] '{name}' is not in the model")
+                    return None
+                if found != gid:
+                    self.bad(
+                        f"pair '{rec.name}': geoms{side}[{i}] '{name}' has id {found} in the "
+                        f"model, the plan says {gid}"
+                    )
+                out.append(found)
+            elif 0 <= gid < self.m.ngeom:
+                out.append(gid)
+            else:
+                self.bad(f"pair '{rec.name}': geom_ids{side}[{i}] = {gid} is not a geom id")
+                return None
+        if not out:
+            self.bad(f"pair '{rec.name}': body{side} has no geoms")
+            return None
+        return out
+
+    def _passive_bodies(self, joint_ids: Sequence[int]) -> set[int]:
+        """Bodies moved by a passive joint: those carrying one, and their descendants."""
+        carriers = {int(self.m.jnt_bodyid[j]) for j in joint_ids}
+        moved: set[int] = set()
+        for b in range(self.m.nbody):
+            a = b
+            while a > 0:
+                if a in carriers:
+                    moved.add(b)
+                    break
+                a = int(self.m.body_parentid[a])
+        return moved
+
+    def _resolve(self) -> None:
+        m = self.m
+        passive_ids: list[int] = []
+        dofs: list[int] = []
+        for name in self.plan.passive_joints:
+            j = self._id(mujoco.mjtObj.mjOBJ_JOINT, name)
+            if j < 0:
+                self.bad(f"passive joint '{name}' is not in the model")
+                continue
+            passive_ids.append(j)
+            ndof = {_FREE: 6, _BALL: 3}.get(int(m.jnt_type[j]), 1)
+            adr = int(m.jnt_dofadr[j])
+            dofs.extend(range(adr, adr + ndof))
+        self.passive_dofs = np.array(sorted(set(dofs)), dtype=int)
+        moved = self._passive_bodies(passive_ids)
+        for name, value in sorted(self.plan.locked_joints.items()):
+            j = self._id(mujoco.mjtObj.mjOBJ_JOINT, name)
+            if j < 0:
+                self.bad(f"locked joint '{name}' is not in the model")
+            else:
+                self.locked.append((name, int(m.jnt_qposadr[j]), float(value)))
+
+        seen: set[str] = set()
+        for index, rec in enumerate(self.plan.pairs):
+            if rec.name in seen:
+                self.bad(f"pair '{rec.name}' appears twice in pairs")
+                continue
+            seen.add(rec.name)
+            b1 = self._id(mujoco.mjtObj.mjOBJ_BODY, rec.body1)
+            b2 = self._id(mujoco.mjtObj.mjOBJ_BODY, rec.body2)
+            if b1 < 0 or b2 < 0:
+                missing = rec.body1 if b1 < 0 else rec.body2
+                self.bad(f"pair '{rec.name}': body '{missing}' is not in the model")
+                continue
+            g1 = self._resolve_geoms(rec, 1)
+            g2 = self._resolve_geoms(rec, 2)
+            if g1 is None or g2 is None:
+                continue
+            # body1 is the robot side by convention; the object side is the body a passive
+            # joint moves (body2 preferred when both are).
+            object_side = 2 if b2 in moved else 1 if b1 in moved else 0
+            pair = _Pair(
+                rec=rec,
+                index=index,
+                body1=b1,
+                body2=b2,
+                geoms=tuple((a, b) for a in g1 for b in g2),
+                object_side=object_side,
+            )
+            self.pairs.append(pair)
+            self.by_name[rec.name] = pair
+
+    # --- evaluation ----------------------------------------------------------------------
+
+    def _evaluate(self, qpos: np.ndarray) -> _Eval:
+        m, d = self.m, self.d
+        d.qpos[:] = qpos
+        # Geom poses are all mj_geomDistance needs; nothing else of mj_forward is used.
+        mujoco.mj_kinematics(m, d)
+        phi = np.full(len(self.pairs), np.inf)
+        fromto = np.zeros((len(self.pairs), 6))
+        scratch = np.zeros(6)
+        for i, pair in enumerate(self.pairs):
+            for g1, g2 in pair.geoms:
+                dist = mujoco.mj_geomDistance(m, d, g1, g2, _DISTMAX, scratch)
+                if dist < phi[i]:
+                    phi[i] = dist
+                    fromto[i] = scratch
+        if len(self.pairs):
+            self.max_pen = max(self.max_pen, float(-phi.min()))
+        return _Eval(phi=phi, fromto=fromto, xpos=d.xpos.copy(), xmat=d.xmat.copy())
+
+    # --- 1. configurations ---------------------------------------------------------------
+
+    def _check_qpos(self, k: int, q: list[float]) -> np.ndarray | None:
+        m = self.m
+        if len(q) != m.nq:
+            self.bad(f"waypoint {k}: qpos has {len(q)} values, the model has nq = {m.nq}")
+            return None
+        qpos = np.array(q, dtype=float)
+        bad = np.flatnonzero(~np.isfinite(qpos))
+        if bad.size:
+            self.bad(f"waypoint {k}: qpos[{int(bad[0])}] is {qpos[bad[0]]} (must be finite)")
+            return None
+        for j in range(m.njnt):
+            adr, jtype = int(m.jnt_qposadr[j]), int(m.jnt_type[j])
+            name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or f"#{j}"
+            if jtype in (_FREE, _BALL):
+                quat = qpos[adr + 3 : adr + 7] if jtype == _FREE else qpos[adr : adr + 4]
+                norm = float(np.linalg.norm(quat))
+                if abs(norm - 1.0) > _SLACK:
+                    self.bad(
+                        f"waypoint {k}: joint '{name}' quaternion has norm {_g(norm)} "
+                        f"(must be 1 within {_SLACK:g})"
+                    )
+            if not m.jnt_limited[j]:
+                continue
+            lo, hi = (float(v) for v in m.jnt_range[j])
+            if jtype == _BALL:
+                angle = _quat_angle(qpos[adr : adr + 4], np.array([1.0, 0.0, 0.0, 0.0]))
+                if angle > hi + _SLACK:
+                    self.bad(
+                        f"waypoint {k}: ball joint '{name}' turned {_g(angle)} rad, beyond "
+                        f"its limit {_g(hi)} rad"
+                    )
+            elif jtype != _FREE and not lo - _SLACK <= qpos[adr] <= hi + _SLACK:
+                self.bad(
+                    f"waypoint {k}: joint '{name}' = {_g(qpos[adr])} is outside its range "
+                    f"[{_g(lo)}, {_g(hi)}]"
+                )
+        for name, adr, value in self.locked:
+            got = qpos[adr]
+            if abs(got - value) > _SLACK:
+                self.bad(f"waypoint {k}: locked joint '{name}' = {_g(got)}, locked at {_g(value)}")
+        return qpos
+
+    # --- 2, 3, 6 at one waypoint ---------------------------------------------------------
+
+    def _check_gaps(self, where: str, ev: _Eval, *, waypoint: bool) -> None:
+        for pair, phi in zip(self.pairs, ev.phi, strict=True):
+            name = pair.rec.name
+            if phi < -self.tol:
+                self.bad(
+                    f"{where}: pair '{name}' penetrates: gap {_g(phi)} m < -contact_tol = "
+                    f"{_g(-self.tol)} m"
+                )
+            elif waypoint and not pair.rec.contact and phi <= 0.0:
+                self.bad(f"{where}: apart pair '{name}' touches: gap {_g(phi)} m (must be > 0)")
+
+    def _check_labels(self, k: int, active: list[str], ev: _Eval | None) -> None:
+        order: list[int] = []
+        for name in active:
+            pair = self.by_name.get(name)
+            if pair is None:
+                if name not in (p.name for p in self.plan.pairs):
+                    known = ", ".join(p.name for p in self.plan.pairs)
+                    self.bad(
+                        f"waypoint {k}: active lists unknown pair '{name}'; pairs are: {known}"
+                    )
+                continue
+            order.append(pair.index)
+            if not pair.rec.contact:
+                self.bad(f"waypoint {k}: apart pair '{name}' is listed active")
+        if len(set(active)) != len(active):
+            self.bad(f"waypoint {k}: active lists a pair twice: {active}")
+        elif order != sorted(order):
+            self.bad(f"waypoint {k}: active {active} is not in pair order")
+        if ev is None:
+            return
+        listed = set(active)
+        for pair, phi in zip(self.pairs, ev.phi, strict=True):
+            if not pair.rec.contact:
+                continue
+            name = pair.rec.name
+            if name in listed and phi > self.tol + _SLACK:
+                self.bad(
+                    f"waypoint {k}: pair '{name}' is listed active but its gap {_g(phi)} m > "
+                    f"contact_tol = {_g(self.tol)} m"
+                )
+            # The planner labels A(q) = {gap <= tol}; a relative margin absorbs rounding.
+            elif name not in listed and phi <= self.tol - 1e-4 * self.tol - _SLACK:
+                self.bad(
+                    f"waypoint {k}: pair '{name}' is not listed active but its gap {_g(phi)} m "
+                    f"<= contact_tol = {_g(self.tol)} m"
+                )
+
+    def _world(self, ev: _Eval, body: int, local: Sequence[float]) -> np.ndarray:
+        return ev.xpos[body] + ev.xmat[body].reshape(3, 3) @ np.asarray(local, dtype=float)
+
+    def _check_anchors(
+        self, k: int, active: list[str], anchors: dict[str, list[list[float]]], ev: _Eval | None
+    ) -> None:
+        listed = set(active)
+        for name in sorted(anchors):
+            pair = self.by_name.get(name)
+            if pair is None or not pair.rec.stick or name not in listed:
+                self.bad(
+                    f"waypoint {k}: anchors for '{name}', which is not an active sticking pair"
+                )
+        for pair in self.pairs:
+            name = pair.rec.name
+            if not pair.rec.stick or name not in listed:
+                continue
+            if name not in anchors:
+                self.bad(f"waypoint {k}: sticking pair '{name}' is active but has no anchors")
+                continue
+            if ev is None:
+                continue
+            l1, l2 = anchors[name]
+            p1 = self._world(ev, pair.body1, l1)
+            p2 = self._world(ev, pair.body2, l2)
+            sep = float(np.linalg.norm(p1 - p2))
+            if sep > self.tol + _GOAL_SLACK:
+                self.bad(
+                    f"waypoint {k}: sticking pair '{name}' anchors are {_g(sep)} m apart in the "
+                    f"world (> contact_tol = {_g(self.tol)} m)"
+                )
+
+    # --- 4, 5, 6 on a segment ------------------------------------------------------------
+
+    def _check_segment(self, k: int, q0: np.ndarray, q1: np.ndarray, e0: _Eval, e1: _Eval) -> None:
+        m = self.m
+        w0, w1 = self.plan.waypoints[k - 1], self.plan.waypoints[k]
+        a0, a1 = set(w0.active), set(w1.active)
+        dq = np.zeros(m.nv)
+        mujoco.mj_differentiatePos(m, dq, 1.0, q0, q1)
+        moved = float(np.abs(dq[self.passive_dofs]).max()) if self.passive_dofs.size else 0.0
+        span = f"waypoints {k - 1}-{k}"
+        if moved > _MOVE_EPS:
+            for idx, labels in ((k - 1, a0), (k, a1)):
+                n = sum(1 for p in self.pairs if p.rec.support and p.rec.name in labels)
+                if n < self.plan.min_contacts:
+                    self.bad(
+                        f"{span}: passive coordinates move (max |dq| = {_g(moved)}) but "
+                        f"waypoint {idx} lists {n} active support contact(s), "
+                        f"min_contacts = {self.plan.min_contacts}"
+                    )
+            for i, pair in enumerate(self.pairs):
+                if pair.rec.support and pair.rec.name in a0 and pair.rec.name in a1:
+                    self._check_cone(span, i, pair, e0, e1)
+        for pair in self.pairs:
+            name = pair.rec.name
+            if pair.rec.stick and name in a0 and name in a1:
+                l0, l1 = w0.anchors.get(name), w1.anchors.get(name)
+                if l0 is not None and l1 is not None and l0 != l1:
+                    self.bad(
+                        f"{span}: sticking pair '{name}' stays active but its anchors change "
+                        f"from {l0} to {l1}"
+                    )
+
+    def _check_cone(self, span: str, i: int, pair: _Pair, e0: _Eval, e1: _Eval) -> None:
+        if pair.object_side == 0:
+            return  # neither body moves with the passive coordinates
+        p1, p2 = e0.fromto[i, :3], e0.fromto[i, 3:]
+        p_obj, p_rob = (p2, p1) if pair.object_side == 2 else (p1, p2)
+        sep = float(np.linalg.norm(p_obj - p_rob))
+        if sep < _DEGENERATE:
+            return
+        n = (1.0 if e0.phi[i] >= 0.0 else -1.0) * (p_obj - p_rob) / sep  # robot into object
+        body = pair.body2 if pair.object_side == 2 else pair.body1
+        local = e0.xmat[body].reshape(3, 3).T @ (p_obj - e0.xpos[body])
+        v = self._world(e1, body, local) - p_obj
+        speed = float(np.linalg.norm(v))
+        cos_a = math.cos(math.radians(pair.rec.cone_deg))
+        vn = float(v @ n)
+        if vn < cos_a * speed - _CONE_REL_SLACK * speed - _CONE_ABS_SLACK:
+            angle = math.degrees(math.acos(max(-1.0, min(1.0, vn / speed))))
+            self.bad(
+                f"{span}: pair '{pair.rec.name}' leaves its contact cone: the contact point "
+                f"on the object moves {_g(speed)} m at {_g(angle)} deg from the normal "
+                f"(cone {_g(pair.rec.cone_deg)} deg, v.n = {_g(vn)} m)"
+            )
+
+    # --- 7. goal ---------------------------------------------------------------------------
+
+    def _check_goal(self, k: int, qpos: np.ndarray | None, active: list[str]) -> None:
+        goal, m = self.plan.goal, self.m
+        last = f"goal at the last waypoint {k}"
+
+        def adr_of(name: str, recorded: int) -> int | None:
+            j = self._id(mujoco.mjtObj.mjOBJ_JOINT, name)
+            if j < 0:
+                self.bad(f"{last}: goal joint '{name}' is not in the model")
+                return None
+            adr = int(m.jnt_qposadr[j])
+            if adr != recorded:
+                self.bad(f"{last}: joint '{name}' has qposadr {adr}, the plan says {recorded}")
+            return adr
+
+        for name in goal.active:
+            if name not in active:
+                self.bad(f"{last}: pair '{name}' must be active but is not listed active")
+        if qpos is None:
+            return
+        for jg in goal.joints:
+            adr = adr_of(jg.joint, jg.qposadr)
+            if adr is None:
+                continue
+            err = qpos[adr] - jg.value
+            err = abs(_wrap(err) if jg.angle else err)
+            if err > jg.tol + _GOAL_SLACK:
+                self.bad(
+                    f"{last}: joint '{jg.joint}' = {_g(qpos[adr])}, target {_g(jg.value)} "
+                    f"± {_g(jg.tol)} (off by {_g(err)})"
+                )
+        if goal.se2 is not None:
+            s = goal.se2
+            adrs = [adr_of(n, a) for n, a in zip(s.joints, s.qposadr, strict=True)]
+            if None not in adrs:
+                ax, ay, ayaw = (int(a) for a in adrs if a is not None)
+                dist = math.hypot(qpos[ax] - s.x, qpos[ay] - s.y)
+                dyaw = abs(_wrap(qpos[ayaw] - s.yaw))
+                if dist > s.pos_tol + _GOAL_SLACK:
+                    self.bad(
+                        f"{last}: se2 position ({_g(qpos[ax])}, {_g(qpos[ay])}) is {_g(dist)} m "
+                        f"from ({_g(s.x)}, {_g(s.y)}), pos_tol = {_g(s.pos_tol)} m"
+                    )
+                if dyaw > s.yaw_tol + _GOAL_SLACK:
+                    self.bad(
+                        f"{last}: se2 yaw {_g(qpos[ayaw])} rad is {_g(dyaw)} rad from "
+                        f"{_g(s.yaw)} rad, yaw_tol = {_g(s.yaw_tol)} rad"
+                    )
+        if goal.ball is not None:
+            b = goal.ball
+            adr = adr_of(b.joint, b.qposadr)
+            if adr is not None:
+                angle = _quat_angle(qpos[adr : adr + 4], np.asarray(b.quat, dtype=float))
+                if angle > b.tol + _GOAL_SLACK:
+                    self.bad(
+                        f"{last}: ball joint '{b.joint}' is {_g(angle)} rad from the target "
+                        f"quaternion {b.quat}, tol = {_g(b.tol)} rad"
+                    )
+
+    # --- the walk ----------------------------------------------------------------------------
+
+    def run(self) -> CheckReport:
+        plan = self.plan
+        self._resolve()
+        if plan.status not in _STATUSES:
+            self.bad(f"status '{plan.status}' is not one of {', '.join(_STATUSES)}")
+        elif plan.solved != (plan.status == "solved"):
+            self.bad(f"solved is {plan.solved} but status is '{plan.status}'")
+        if plan.solved and not plan.waypoints:
+            self.bad("the plan is solved but has no waypoints")
+
+        checked_waypoints = checked_midpoints = 0
+        makes = breaks = 0
+        prev: tuple[np.ndarray, _Eval] | None = None
+        qpos: np.ndarray | None = None
+        for k, wp in enumerate(plan.waypoints):
+            # 9. moves
+            if k == 0 and wp.move != "start":
+                self.bad(f"waypoint 0: move is '{wp.move}', the first waypoint's must be 'start'")
+            elif k > 0 and wp.move not in _MOVES:
+                self.bad(f"waypoint {k}: unknown move '{wp.move}'; moves are: {', '.join(_MOVES)}")
+            # 8. counts from the labels
+            if k > 0:
+                before = set(plan.waypoints[k - 1].active)
+                makes += len(set(wp.active) - before)
+                breaks += len(before - set(wp.active))
+            # 1. configuration
+            qpos = self._check_qpos(k, wp.qpos)
+            ev = None
+            if qpos is not None:
+                ev = self._evaluate(qpos)
+                checked_waypoints += 1
+                self._check_gaps(f"waypoint {k}", ev, waypoint=True)  # 2.
+            self._check_labels(k, wp.active, ev)  # 3.
+            self._check_anchors(k, wp.active, wp.anchors, ev)  # 6.
+            if qpos is not None and ev is not None:
+                if prev is not None:
+                    q0, e0 = prev
+                    dq = np.zeros(self.m.nv)
+                    mujoco.mj_differentiatePos(self.m, dq, 1.0, q0, qpos)
+                    mid = q0.copy()
+                    mujoco.mj_integratePos(self.m, mid, dq, 0.5)
+                    self._check_gaps(
+                        f"midpoint of waypoints {k - 1}-{k}", self._evaluate(mid), waypoint=False
+                    )
+                    checked_midpoints += 1
+                    self._check_segment(k, q0, qpos, e0, ev)  # 4, 5, 6.
+                prev = (qpos, ev)
+            else:
+                prev = None
+        if plan.solved and plan.waypoints:
+            last = len(plan.waypoints) - 1
+            self._check_goal(last, qpos, plan.waypoints[last].active)  # 7.
+        if makes != plan.stats.makes:
+            self.bad(f"counts: the waypoint labels make {makes}, stats.makes = {plan.stats.makes}")
+        if breaks != plan.stats.breaks:
+            self.bad(
+                f"counts: the waypoint labels break {breaks}, stats.breaks = {plan.stats.breaks}"
+            )
+        return CheckReport(
+            ok=self.count == 0,
+            violations=list(self.messages),
+            violation_count=self.count,
+            checked_waypoints=checked_waypoints,
+            checked_midpoints=checked_midpoints,
+            makes=makes,
+            breaks=breaks,
+            max_penetration=self.max_pen,
+        )

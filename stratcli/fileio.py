@@ -1,0 +1,95 @@
+"""Crash-safe file writes: whole files by atomic rename, JSONL records by single appends."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from pathlib import Path
+
+__all__ = ["atomic_write_text", "atomic_write_bytes", "append_line_atomic"]
+
+# mkstemp creates files with mode 0600; a written file should get the usual mode instead.
+# The umask can only be read by setting it, so read it once, at import.
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
+
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
+    """Write `data` to `path` so that readers see either the old file or the new one.
+
+    The bytes go to a temporary file in the target's directory, are flushed and fsynced,
+    and the temporary file is renamed onto the target (`os.replace`, atomic on POSIX).
+    Parent directories are created. On any failure the temporary file is removed and the
+    target is left as it was.
+
+    Args:
+        path: The file to write.
+        data: Its complete new content.
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            os.fchmod(f.fileno(), 0o666 & ~_UMASK)
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp_name, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp_name)
+        raise
+    _fsync_dir(target.parent)
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
+    """Write `text` (UTF-8, newlines as given) to `path` atomically; see `atomic_write_bytes`.
+
+    Args:
+        path: The file to write.
+        text: Its complete new content.
+    """
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def append_line_atomic(path: str | os.PathLike[str], line: str) -> None:
+    """Append one line (a JSONL record) to `path` with a single `write` on an O_APPEND fd.
+
+    One `write` of the whole line means a process killed mid-way leaves either the full
+    line or none of it, and concurrent appenders never interleave inside a line. A newline
+    is added when `line` does not end with one; the file and its parents are created.
+
+    Args:
+        path: The file to append to.
+        line: One record, without inner newlines.
+
+    Raises:
+        ValueError: `line` contains a newline before its end.
+        OSError: The write was short (e.g. the disk is full).
+    """
+    body = line[:-1] if line.endswith("\n") else line
+    if "\n" in body:
+        raise ValueError("append_line_atomic: the line contains a newline before its end")
+    data = (body + "\n").encode("utf-8")
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(target, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+    try:
+        written = os.write(fd, data)
+        if written != len(data):
+            raise OSError(f"short append to {target}: wrote {written} of {len(data)} bytes")
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _fsync_dir(directory: Path) -> None:
+    """Make a rename in `directory` durable; a no-op where directories cannot be fsynced."""
+    with contextlib.suppress(OSError):
+        fd = os.open(directory, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)

@@ -1,0 +1,440 @@
+"""Tests of `strat check`: hand-built plans on tiny models, one per violation kind."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import pytest
+
+from stratcli.check import CheckReport, check_plan
+from stratcli.errors import PlanError
+from stratcli.plan import (
+    BallGoalRecord,
+    GoalRecord,
+    JointGoalRecord,
+    PairRecord,
+    Plan,
+    SE2GoalRecord,
+    Stats,
+    Waypoint,
+    save_plan,
+)
+
+TOL = 1e-3
+
+# A sphere (radius 0.05) on slide joints x, y beside a fixed box (half size 0.1):
+# with y in [-0.1, 0.1] the gap is |x| - 0.15.
+SPHERE_BOX = """
+<mujoco>
+  <worldbody>
+    <body name="box"><geom name="box" type="box" size="0.1 0.1 0.1"/></body>
+    <body name="ball">
+      <joint name="x" type="slide" axis="1 0 0" range="-1 1"/>
+      <joint name="y" type="slide" axis="0 1 0" range="-1 1"/>
+      <geom name="ball" type="sphere" size="0.05"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+# A disc pusher (radius 0.015) on x, y and a passive block (half size 0.05 x 0.025) with
+# x, y, yaw; qpos = (px, py, bx, by, byaw). Pusher touching the -x face: px = bx - 0.065.
+PUSH = """
+<mujoco>
+  <worldbody>
+    <body name="pusher" pos="0 0 0.03">
+      <joint name="px" type="slide" axis="1 0 0"/>
+      <joint name="py" type="slide" axis="0 1 0"/>
+      <geom name="pusher" type="sphere" size="0.015"/>
+    </body>
+    <body name="block" pos="0 0 0.03">
+      <joint name="bx" type="slide" axis="1 0 0"/>
+      <joint name="by" type="slide" axis="0 1 0"/>
+      <joint name="byaw" type="hinge" axis="0 0 1"/>
+      <geom name="block" type="box" size="0.05 0.025 0.025"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+# A rod (capsule along +x, length 0.3) on a slide and a ball joint (nq = 5, nv = 4) and a
+# fixed post at POST; qpos = (lift, qw, qx, qy, qz).
+BALL = """
+<mujoco>
+  <worldbody>
+    <body name="arm">
+      <joint name="lift" type="slide" axis="0 0 1" range="-1 1"/>
+      <joint name="ball" type="ball"/>
+      <geom name="rod" type="capsule" fromto="0 0 0 0.3 0 0" size="0.02"/>
+    </body>
+    <body name="post" pos="POST"><geom name="post" type="sphere" size="0.03"/></body>
+  </worldbody>
+</mujoco>
+"""
+
+Q90Z = [math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4)]  # 90 deg about z
+
+
+def record(
+    xml: str, name: str, b1: str, b2: str, g1: str = "", g2: str = "", **flags: Any
+) -> PairRecord:
+    """A pair record between one geom of each body (by default named like the body)."""
+    m = mujoco.MjModel.from_xml_string(xml)
+    g1, g2 = g1 or b1, g2 or b2
+
+    def gid(g: str) -> int:
+        return int(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g))
+
+    return PairRecord(
+        name=name,
+        body1=b1,
+        body2=b2,
+        geoms1=[g1],
+        geoms2=[g2],
+        geom_ids1=[gid(g1)],
+        geom_ids2=[gid(g2)],
+        contact=flags.pop("contact", True),
+        **flags,
+    )
+
+
+def wp(qpos: list[float], active: list[str], move: str, **anchors: list[list[float]]) -> Waypoint:
+    return Waypoint(qpos=[float(v) for v in qpos], active=active, move=move, anchors=anchors)
+
+
+def make_plan(
+    waypoints: list[Waypoint], pairs: list[PairRecord], goal: GoalRecord, **kw: Any
+) -> Plan:
+    """A plan whose stats count the makes and breaks of its labels (unless given)."""
+    steps = list(itertools.pairwise(waypoints))
+    makes = sum(len(set(b.active) - set(a.active)) for a, b in steps)
+    breaks = sum(len(set(a.active) - set(b.active)) for a, b in steps)
+    fields: dict[str, Any] = {
+        "task": "task.yaml",
+        "task_name": "t",
+        "model": "model.xml",
+        "seed": 0,
+        "solved": True,
+        "status": "solved",
+        "message": "reached the goal",
+        "stats": Stats(makes=makes, breaks=breaks, nodes=len(waypoints)),
+        "passive_joints": [],
+        "locked_joints": {},
+        "min_contacts": 0,
+        "contact_tol": TOL,
+        "pairs": pairs,
+        "goal": goal,
+        "waypoints": waypoints,
+    }
+    fields.update(kw)
+    return Plan(**fields)
+
+
+def run(tmp_path: Path, plan: Plan, xml: str) -> CheckReport:
+    path = tmp_path / "plans" / "plan.json"
+    save_plan(plan, path, xml)
+    return check_plan(path)
+
+
+def only(report: CheckReport, *needles: str) -> str:
+    """The single violation, which must contain every needle."""
+    assert report.violation_count == 1, report.violations
+    (message,) = report.violations
+    for needle in needles:
+        assert needle in message, message
+    return message
+
+
+# --- sphere beside a box ------------------------------------------------------------------
+
+
+def sphere_plan(**kw: Any) -> Plan:
+    """Approach the box, touch it, slide along its face, leave."""
+    waypoints = [
+        wp([-0.5, 0.0], [], "start"),
+        wp([-0.3, 0.0], [], "free"),
+        wp([-0.1505, 0.0], ["touch"], "make"),
+        wp([-0.1505, 0.05], ["touch"], "within"),
+        wp([-0.3, 0.05], [], "break"),
+    ]
+    goal = GoalRecord(
+        joints=[
+            JointGoalRecord(joint="x", qposadr=0, value=-0.3, tol=0.01, angle=False),
+            JointGoalRecord(joint="y", qposadr=1, value=0.05, tol=0.01, angle=False),
+        ]
+    )
+    fields: dict[str, Any] = {
+        "waypoints": waypoints,
+        "pairs": [record(SPHERE_BOX, "touch", "ball", "box")],
+        "goal": goal,
+    }
+    return make_plan(**(fields | kw))
+
+
+def replace_wp(plan: Plan, k: int, **changes: Any) -> Plan:
+    waypoints = list(plan.waypoints)
+    waypoints[k] = dataclasses.replace(waypoints[k], **changes)
+    return dataclasses.replace(plan, waypoints=waypoints)
+
+
+def test_clean_plan_passes(tmp_path: Path) -> None:
+    report = run(tmp_path, sphere_plan(), SPHERE_BOX)
+    assert report.ok, report.violations
+    assert (report.checked_waypoints, report.checked_midpoints) == (5, 4)
+    assert (report.makes, report.breaks) == (1, 1)
+    assert report.max_penetration == 0.0
+    assert "ok" in report.summary()
+
+
+def test_missing_model_is_a_plan_error(tmp_path: Path) -> None:
+    path = tmp_path / "plan.json"
+    save_plan(sphere_plan(), path, SPHERE_BOX)
+    (tmp_path / "model.xml").unlink()
+    with pytest.raises(PlanError, match=r"model file .*model\.xml of plan .*does not exist"):
+        check_plan(path)
+
+
+def test_broken_model_is_a_plan_error(tmp_path: Path) -> None:
+    path = tmp_path / "plan.json"
+    save_plan(sphere_plan(), path, "<mujoco><worldbody><bogus/></worldbody></mujoco>")
+    with pytest.raises(PlanError, match=r"does not compile"):
+        check_plan(path)
+
+
+def test_penetration_at_a_waypoint(tmp_path: Path) -> None:
+    plan = replace_wp(sphere_plan(), 2, qpos=[-0.148, 0.0])
+    report = run(tmp_path, plan, SPHERE_BOX)
+    only(report, "waypoint 2: pair 'touch' penetrates: gap -0.002 m < -contact_tol = -0.001 m")
+    assert report.max_penetration == pytest.approx(0.002)
+
+
+def test_penetration_only_at_a_midpoint(tmp_path: Path) -> None:
+    # Both waypoints clear the box; the straight segment between them passes through it.
+    plan = sphere_plan(
+        waypoints=[wp([-0.3, 0.0], [], "start"), wp([0.3, 0.0], [], "free")],
+        goal=GoalRecord(),
+    )
+    report = run(tmp_path, plan, SPHERE_BOX)
+    only(report, "midpoint of waypoints 0-1: pair 'touch' penetrates", "gap -0.15 m")
+
+
+def test_wrong_active_labels(tmp_path: Path) -> None:
+    missing = replace_wp(sphere_plan(), 3, active=[])
+    report = run(tmp_path, missing, SPHERE_BOX)
+    assert report.violations == [
+        "waypoint 3: pair 'touch' is not listed active but its gap 0.0005 m <= contact_tol = "
+        "0.001 m"
+    ]
+    stale = sphere_plan(stats=Stats(makes=1, breaks=0))
+    stale = replace_wp(stale, 4, active=["touch"])
+    report = run(tmp_path, stale, SPHERE_BOX)
+    only(report, "waypoint 4: pair 'touch' is listed active but its gap 0.15 m > contact_tol")
+    unknown = replace_wp(sphere_plan(), 2, active=["tuch"])
+    report = run(tmp_path, unknown, SPHERE_BOX)
+    assert "waypoint 2: active lists unknown pair 'tuch'; pairs are: touch" in report.violations
+
+
+def test_apart_pair_must_not_touch_or_be_listed(tmp_path: Path) -> None:
+    pairs = [record(SPHERE_BOX, "touch", "ball", "box", contact=False)]
+    plan = sphere_plan(pairs=pairs)
+    report = run(tmp_path, plan, SPHERE_BOX)
+    assert "waypoint 2: apart pair 'touch' is listed active" in report.violations
+    plan = sphere_plan(
+        pairs=pairs,
+        waypoints=[wp([-0.3, 0.0], [], "start"), wp([-0.1495, 0.0], [], "free")],
+        goal=GoalRecord(),
+    )
+    report = run(tmp_path, plan, SPHERE_BOX)
+    assert any("waypoint 1: apart pair 'touch' touches: gap" in v for v in report.violations)
+
+
+def test_goal_not_reached(tmp_path: Path) -> None:
+    plan = replace_wp(sphere_plan(), 4, qpos=[-0.5, 0.05])
+    report = run(tmp_path, plan, SPHERE_BOX)
+    only(report, "goal at the last waypoint 4: joint 'x' = -0.5, target -0.3 ± 0.01 (off by 0.2)")
+    unsolved = dataclasses.replace(plan, solved=False, status="time_limit")
+    assert run(tmp_path, unsolved, SPHERE_BOX).ok
+
+
+def test_wrong_make_count(tmp_path: Path) -> None:
+    plan = sphere_plan(stats=Stats(makes=2, breaks=1))
+    report = run(tmp_path, plan, SPHERE_BOX)
+    only(report, "counts: the waypoint labels make 1, stats.makes = 2")
+    assert (report.makes, report.breaks) == (1, 1)
+
+
+def test_bad_move_names(tmp_path: Path) -> None:
+    plan = replace_wp(sphere_plan(), 3, move="slide")
+    report = run(tmp_path, plan, SPHERE_BOX)
+    only(report, "waypoint 3: unknown move 'slide'; moves are: free, within, make, break")
+    plan = replace_wp(sphere_plan(), 0, move="free")
+    report = run(tmp_path, plan, SPHERE_BOX)
+    only(report, "waypoint 0: move is 'free', the first waypoint's must be 'start'")
+
+
+def test_configuration_rules(tmp_path: Path) -> None:
+    report = run(tmp_path, replace_wp(sphere_plan(), 1, qpos=[-1.3, 0.0]), SPHERE_BOX)
+    only(report, "waypoint 1: joint 'x' = -1.3 is outside its range [-1, 1]")
+    report = run(tmp_path, replace_wp(sphere_plan(), 1, qpos=[-0.3]), SPHERE_BOX)
+    only(report, "waypoint 1: qpos has 1 values, the model has nq = 2")
+    report = run(tmp_path, replace_wp(sphere_plan(), 1, qpos=[math.nan, 0.0]), SPHERE_BOX)
+    only(report, "waypoint 1: qpos[0] is nan (must be finite)")
+    report = run(tmp_path, sphere_plan(locked_joints={"y": 0.0}), SPHERE_BOX)
+    assert report.violation_count == 2
+    assert report.violations[0] == "waypoint 3: locked joint 'y' = 0.05, locked at 0"
+
+
+# --- pusher and passive block ---------------------------------------------------------------
+
+
+def push_plan(**pair_flags: Any) -> Plan:
+    """Touch the block's -x face, push it 0.1 along +x, back off."""
+    flags = {"support": True, "cone_deg": 45.0} | pair_flags
+    waypoints = [
+        wp([-0.2, 0.0, 0.0, 0.0, 0.0], [], "start"),
+        wp([-0.0655, 0.0, 0.0, 0.0, 0.0], ["push"], "make"),
+        wp([0.0345, 0.0, 0.1, 0.0, 0.0], ["push"], "within"),
+        wp([0.0, 0.0, 0.1, 0.0, 0.0], [], "break"),
+    ]
+    goal = GoalRecord(
+        se2=SE2GoalRecord(
+            joints=["bx", "by", "byaw"],
+            qposadr=[2, 3, 4],
+            x=0.1,
+            y=0.0,
+            yaw=0.0,
+            pos_tol=0.01,
+            yaw_tol=0.1,
+        )
+    )
+    return make_plan(
+        waypoints,
+        [record(PUSH, "push", "pusher", "block", **flags)],
+        goal,
+        passive_joints=["bx", "by", "byaw"],
+        min_contacts=1,
+    )
+
+
+def test_clean_push_passes(tmp_path: Path) -> None:
+    report = run(tmp_path, push_plan(), PUSH)
+    assert report.ok, report.violations
+    assert (report.makes, report.breaks) == (1, 1)
+
+
+def test_passive_motion_without_contact(tmp_path: Path) -> None:
+    plan = replace_wp(push_plan(), 3, qpos=[0.0, 0.0, 0.12, 0.0, 0.0])  # block drifts on
+    report = run(tmp_path, plan, PUSH)
+    assert report.violation_count == 2  # the drift and the goal it now misses
+    assert report.violations[0] == (
+        "waypoints 2-3: passive coordinates move (max |dq| = 0.02) but waypoint 3 lists 0 "
+        "active support contact(s), min_contacts = 1"
+    )
+
+
+def test_pulling_leaves_the_cone(tmp_path: Path) -> None:
+    plan = replace_wp(push_plan(), 2, qpos=[-0.1655, 0.0, -0.1, 0.0, 0.0])
+    plan = replace_wp(plan, 3, qpos=[-0.2, 0.0, -0.1, 0.0, 0.0])
+    plan = dataclasses.replace(plan, goal=GoalRecord())
+    report = run(tmp_path, plan, PUSH)
+    only(report, "waypoints 1-2: pair 'push' leaves its contact cone", "0.1 m at 180 deg")
+
+
+@pytest.mark.parametrize(("cone_deg", "ok"), [(45.0, False), (90.0, True)])
+def test_dragging_sideways_needs_a_wide_cone(tmp_path: Path, cone_deg: float, ok: bool) -> None:
+    plan = replace_wp(push_plan(cone_deg=cone_deg), 2, qpos=[-0.0655, 0.02, 0.0, 0.02, 0.0])
+    plan = replace_wp(plan, 3, qpos=[-0.2, 0.02, 0.0, 0.02, 0.0])
+    plan = dataclasses.replace(plan, goal=GoalRecord())
+    report = run(tmp_path, plan, PUSH)
+    assert report.ok is ok, report.violations
+    if not ok:
+        only(report, "at 90 deg from the normal (cone 45 deg")
+
+
+def test_turning_the_block_uses_its_contact_point(tmp_path: Path) -> None:
+    # Yaw about the block's centre moves the -x face contact point sideways (-y at +yaw):
+    # outside a 45 deg cone, although the block's origin does not move at all.
+    plan = replace_wp(push_plan(), 2, qpos=[-0.0655, 0.0, 0.0, 0.0, 0.05])
+    plan = replace_wp(plan, 3, qpos=[-0.2, 0.0, 0.0, 0.0, 0.05])
+    plan = dataclasses.replace(plan, goal=GoalRecord())
+    report = run(tmp_path, plan, PUSH)
+    only(report, "waypoints 1-2: pair 'push' leaves its contact cone", "at 88.5676 deg")
+
+
+def stick_plan() -> Plan:
+    """The push with a sticking contact: l1 on the disc, l2 on the block face."""
+    anchors = [[0.015, 0.0, 0.0], [-0.05, 0.0, 0.0]]  # 0.0005 m apart at the make
+    plan = push_plan(stick=True)
+    plan = replace_wp(plan, 1, anchors={"push": anchors})
+    return replace_wp(plan, 2, anchors={"push": anchors})
+
+
+def test_sticking_plan_passes(tmp_path: Path) -> None:
+    report = run(tmp_path, stick_plan(), PUSH)
+    assert report.ok, report.violations
+
+
+def test_sticking_anchor_drift(tmp_path: Path) -> None:
+    plan = replace_wp(stick_plan(), 2, anchors={"push": [[0.015, 0.0, 0.0], [-0.05, 0.01, 0.0]]})
+    report = run(tmp_path, plan, PUSH)
+    assert report.violation_count == 2
+    assert report.violations[0].startswith(
+        "waypoint 2: sticking pair 'push' anchors are 0.0100125 m apart in the world"
+    )
+    assert report.violations[1].startswith(
+        "waypoints 1-2: sticking pair 'push' stays active but its anchors change"
+    )
+
+
+def test_sticking_needs_anchors(tmp_path: Path) -> None:
+    plan = replace_wp(stick_plan(), 2, anchors={})
+    report = run(tmp_path, plan, PUSH)
+    only(report, "waypoint 2: sticking pair 'push' is active but has no anchors")
+    plan = replace_wp(stick_plan(), 3, anchors=stick_plan().waypoints[2].anchors)
+    report = run(tmp_path, plan, PUSH)
+    only(report, "waypoint 3: anchors for 'push', which is not an active sticking pair")
+
+
+def test_sliding_a_sticking_contact_is_caught(tmp_path: Path) -> None:
+    # The pusher slides 0.01 along the face while the recorded points stay the same.
+    plan = replace_wp(stick_plan(), 2, qpos=[0.0345, 0.01, 0.1, 0.0, 0.0])
+    report = run(tmp_path, plan, PUSH)
+    only(report, "waypoint 2: sticking pair 'push' anchors are", "apart in the world")
+
+
+# --- ball joint ------------------------------------------------------------------------------
+
+
+def ball_plan(xml: str, target: list[float]) -> Plan:
+    waypoints = [wp([0.0, 1.0, 0.0, 0.0, 0.0], [], "start"), wp([0.0, *Q90Z], [], "free")]
+    goal = GoalRecord(ball=BallGoalRecord(joint="ball", qposadr=1, quat=target, tol=0.01))
+    pairs = [record(xml, "clear", "arm", "post", "rod", "post", contact=False)]
+    return make_plan(waypoints, pairs, goal)
+
+
+def test_ball_joint_midpoint_penetration(tmp_path: Path) -> None:
+    # The post sits on the rod's sweep at 45 deg: clear at 0 and 90 deg, hit half-way.
+    xml = BALL.replace("POST", "0.2 0.2 0")
+    report = run(tmp_path, ball_plan(xml, Q90Z), xml)
+    only(report, "midpoint of waypoints 0-1: pair 'clear' penetrates")
+
+
+def test_ball_goal(tmp_path: Path) -> None:
+    xml = BALL.replace("POST", "-0.3 0 0")
+    assert run(tmp_path, ball_plan(xml, Q90Z), xml).ok
+    assert run(tmp_path, ball_plan(xml, [-v for v in Q90Z]), xml).ok  # q and -q agree
+    report = run(tmp_path, ball_plan(xml, [1.0, 0.0, 0.0, 0.0]), xml)
+    only(report, "goal at the last waypoint 1: ball joint 'ball' is 1.5708 rad from the target")
+
+
+def test_only_the_first_50_violations_are_kept(tmp_path: Path) -> None:
+    waypoints = [wp([-0.5, 0.0], [], "start")] + [wp([-0.5, 0.0], [], "hop")] * 60
+    report = run(tmp_path, sphere_plan(waypoints=waypoints, goal=GoalRecord()), SPHERE_BOX)
+    assert report.violation_count == 60 and len(report.violations) == 50
+    assert report.violations[0].startswith("waypoint 1: unknown move 'hop'")
+    assert "60 violation(s)" in report.summary()

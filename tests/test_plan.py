@@ -1,0 +1,274 @@
+"""Tests of the plan file (save/load, determinism, error paths) and of the atomic writes."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stratcli.errors import PlanError
+from stratcli.fileio import append_line_atomic, atomic_write_bytes, atomic_write_text
+from stratcli.plan import (
+    PLAN_FORMAT,
+    BallGoalRecord,
+    GoalRecord,
+    JointGoalRecord,
+    PairRecord,
+    Plan,
+    SE2GoalRecord,
+    Stats,
+    Waypoint,
+    dumps_plan,
+    load_plan,
+    plan_model_path,
+    relative_posix,
+    save_plan,
+)
+from stratcli.scene import GoalSpec, PairSpec
+
+XML = '<mujoco><worldbody><geom name="floor" type="plane" size="1 1 0.1"/></worldbody></mujoco>\n'
+
+
+def full_plan() -> Plan:
+    """A plan that uses every field, with floats that do not print short."""
+    return Plan(
+        task="../tasks/t.yaml",
+        task_name="t",
+        model="t.model.xml",
+        seed=3,
+        solved=True,
+        status="solved",
+        message="reached the goal",
+        stats=Stats(
+            planning_time_s=0.1 + 0.2,
+            makes=1,
+            breaks=0,
+            nodes=12,
+            path_length=1 / 3,
+            strata_visited=2,
+            extensions=40,
+            rejected_projections=5,
+            goal_distance=0.0,
+        ),
+        passive_joints=["bx", "by"],
+        locked_joints={"z": -0.0, "finger": 0.04},
+        min_contacts=1,
+        contact_tol=1e-3,
+        pairs=[
+            PairRecord(
+                name="push",
+                body1="pusher",
+                body2="block",
+                geoms1=["pusher"],
+                geoms2=["block", ""],
+                geom_ids1=[1],
+                geom_ids2=[2, 3],
+                contact=True,
+                stick=True,
+                cone_deg=45.0,
+                support=True,
+                filtered=False,
+            )
+        ],
+        goal=GoalRecord(
+            joints=[JointGoalRecord(joint="px", qposadr=0, value=0.5, tol=0.01, angle=False)],
+            se2=SE2GoalRecord(
+                joints=["bx", "by", "byaw"],
+                qposadr=[2, 3, 4],
+                x=0.36,
+                y=0.0,
+                yaw=np.pi / 2,
+                pos_tol=0.02,
+                yaw_tol=0.17453292519943295,
+            ),
+            ball=BallGoalRecord(joint="b", qposadr=5, quat=[1.0, 0.0, 0.0, 0.0], tol=0.1),
+            active=["push"],
+        ),
+        waypoints=[
+            Waypoint(qpos=[0.1, 0.2, 0.30000000000000004, 1e-17, -2.5], active=[], move="start"),
+            Waypoint(
+                qpos=[float(v) for v in np.linspace(0, 1, 5)],
+                active=["push"],
+                move="make",
+                anchors={"push": [[0.015, 0.0, 0.0], [-0.05, 1e-300, 0.0]]},
+            ),
+        ],
+    )
+
+
+def test_round_trip_is_exact_and_byte_identical(tmp_path: Path) -> None:
+    plan = full_plan()
+    save_plan(plan, tmp_path / "a" / "plan.json", XML)
+    loaded = load_plan(tmp_path / "a" / "plan.json")
+    assert loaded == plan
+    save_plan(loaded, tmp_path / "b" / "plan.json", XML)
+    first = (tmp_path / "a" / "plan.json").read_bytes()
+    assert first == (tmp_path / "b" / "plan.json").read_bytes()
+    assert first.decode() == dumps_plan(plan)
+    assert (tmp_path / "a" / "t.model.xml").read_text() == XML
+    assert plan_model_path(loaded, tmp_path / "a" / "plan.json") == tmp_path / "a" / "t.model.xml"
+
+
+def test_serialisation_is_deterministic_and_ordered() -> None:
+    plan = full_plan()
+    # numpy scalars and another dict order give the same bytes.
+    other = dataclasses.replace(
+        plan,
+        locked_joints={"finger": np.float64(0.04), "z": -0.0},
+        seed=np.int64(3),  # type: ignore[arg-type]
+    )
+    text = dumps_plan(plan)
+    assert dumps_plan(other) == text
+    data = json.loads(text)
+    assert list(data) == list(Plan._KEYS)
+    assert data["format"] == PLAN_FORMAT
+    assert list(data["locked_joints"]) == ["finger", "z"]
+    assert data["stats"]["planning_time_s"] == 0.1 + 0.2
+    assert '"planning_time_s": 0.30000000000000004' in text
+
+
+def test_save_writes_assets_and_skips_identical_ones(tmp_path: Path) -> None:
+    plan = dataclasses.replace(full_plan(), model="models/scene.xml")
+    assets = {"mesh.stl": b"solid x\n", "sub/part.obj": b"v 0 0 0\n"}
+    save_plan(plan, tmp_path / "plan.json", XML, assets)
+    mesh = tmp_path / "models" / "mesh.stl"
+    assert mesh.read_bytes() == b"solid x\n"
+    assert (tmp_path / "models" / "sub" / "part.obj").read_bytes() == b"v 0 0 0\n"
+    inode = mesh.stat().st_ino
+    save_plan(plan, tmp_path / "plan.json", XML, assets)
+    assert mesh.stat().st_ino == inode  # identical file left alone
+    save_plan(plan, tmp_path / "plan.json", XML, {"mesh.stl": b"solid y\n"})
+    assert mesh.read_bytes() == b"solid y\n"
+
+
+def test_records_from_scene_specs() -> None:
+    spec = PairSpec(
+        name="push",
+        body1="pusher",
+        body2="block",
+        body1_id=1,
+        body2_id=2,
+        geoms1=("pusher",),
+        geoms2=("block",),
+        geom_ids1=(1,),
+        geom_ids2=(np.int64(2),),  # type: ignore[arg-type]  # ids straight from numpy
+        contact=True,
+        cone_deg=45,
+        support=True,
+    )
+    rec = PairRecord.from_spec(spec)
+    assert rec.geom_ids2 == [2] and type(rec.geom_ids2[0]) is int and rec.cone_deg == 45.0
+    goal = GoalSpec(
+        joints=(("px", 0, 0.5, 0.01, False),),
+        se2=(("bx", "by", "byaw"), (2, 3, 4), 0.36, 0.0, 1.5, 0.02, 0.1),
+        ball=("b", 5, (1.0, 0.0, 0.0, 0.0), 0.1),
+        active=(0,),
+    )
+    g = GoalRecord.from_spec(goal, [spec])
+    assert g.active == ["push"] and g.se2 is not None and g.se2.qposadr == [2, 3, 4]
+    assert g.ball is not None and g.ball.quat == [1.0, 0.0, 0.0, 0.0]
+    assert g.joints == [JointGoalRecord(joint="px", qposadr=0, value=0.5, tol=0.01, angle=False)]
+
+
+def test_relative_posix() -> None:
+    assert relative_posix("/a/tasks/t.yaml", "/a/results/run") == "../../tasks/t.yaml"
+    assert relative_posix("/a/x.xml", "/a") == "x.xml"
+
+
+def test_missing_file_is_a_plan_error(tmp_path: Path) -> None:
+    with pytest.raises(PlanError, match=r"nope\.json does not exist"):
+        load_plan(tmp_path / "nope.json")
+
+
+def test_truncated_file_is_a_plan_error(tmp_path: Path) -> None:
+    path = tmp_path / "plan.json"
+    save_plan(full_plan(), path, XML)
+    text = path.read_text()
+    path.write_text(text[: len(text) // 2])
+    with pytest.raises(PlanError, match=r"plan\.json is not valid JSON .* may be truncated"):
+        load_plan(path)
+
+
+def test_wrong_format_is_a_plan_error(tmp_path: Path) -> None:
+    path = tmp_path / "plan.json"
+    data = full_plan().to_dict()
+    data["format"] = "stratcli-plan/0"
+    del data["waypoints"]  # the version is reported, not the missing key
+    path.write_text(json.dumps(data))
+    with pytest.raises(PlanError, match=r"format is 'stratcli-plan/0', this stratcli reads"):
+        load_plan(path)
+
+
+def test_missing_key_is_named(tmp_path: Path) -> None:
+    path = tmp_path / "plan.json"
+    data = full_plan().to_dict()
+    del data["waypoints"][1]["move"]
+    path.write_text(json.dumps(data))
+    with pytest.raises(PlanError, match=r"plan\.json .*missing key 'waypoints\[1\]\.move'"):
+        load_plan(path)
+
+
+def test_wrong_type_and_unknown_key_are_named(tmp_path: Path) -> None:
+    path = tmp_path / "plan.json"
+    data = full_plan().to_dict()
+    data["pairs"][0]["contact"] = "yes"
+    path.write_text(json.dumps(data))
+    with pytest.raises(PlanError, match=r"'pairs\[0\]\.contact' must be true or false"):
+        load_plan(path)
+    data = full_plan().to_dict()
+    data["goal"]["extra"] = 1
+    path.write_text(json.dumps(data))
+    with pytest.raises(PlanError, match=r"unknown key 'goal\.extra'"):
+        load_plan(path)
+    data = full_plan().to_dict()
+    data["waypoints"][1]["anchors"]["push"] = [[0.0, 0.0, 0.0]]
+    path.write_text(json.dumps(data))
+    with pytest.raises(PlanError, match=r"'waypoints\[1\]\.anchors\.push' must have 2 entries"):
+        load_plan(path)
+    path.write_text("[1, 2]")
+    with pytest.raises(PlanError, match=r"must be an object, got list"):
+        load_plan(path)
+
+
+# --- fileio -------------------------------------------------------------------------------
+
+
+def test_atomic_write_creates_parents_and_replaces(tmp_path: Path) -> None:
+    path = tmp_path / "x" / "y" / "f.txt"
+    atomic_write_text(path, "one\n")
+    atomic_write_text(path, "two\n")
+    assert path.read_text() == "two\n"
+    assert os.listdir(path.parent) == ["f.txt"]
+    ref = tmp_path / "ref.txt"
+    ref.write_text("")  # the mode an ordinary write gives, not mkstemp's 0600
+    assert path.stat().st_mode & 0o777 == ref.stat().st_mode & 0o777
+
+
+def test_atomic_write_failure_keeps_the_target_and_removes_the_temp(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    path = tmp_path / "f.bin"
+    atomic_write_bytes(path, b"old")
+
+    def boom(*args: object) -> None:
+        raise OSError("disk on fire")
+
+    monkeypatch.setattr(os, "replace", boom)
+    with pytest.raises(OSError, match="disk on fire"):
+        atomic_write_bytes(path, b"new")
+    assert path.read_bytes() == b"old"
+    assert os.listdir(tmp_path) == ["f.bin"]
+
+
+def test_append_line_atomic(tmp_path: Path) -> None:
+    path = tmp_path / "runs" / "log.jsonl"
+    append_line_atomic(path, '{"a": 1}')
+    append_line_atomic(path, '{"a": 2}\n')
+    assert path.read_text() == '{"a": 1}\n{"a": 2}\n'
+    with pytest.raises(ValueError, match="newline"):
+        append_line_atomic(path, "a\nb")
+    assert path.read_text() == '{"a": 1}\n{"a": 2}\n'
