@@ -1,0 +1,297 @@
+"""The `strat` command: thin typer commands that each call one library function."""
+
+from __future__ import annotations
+
+import os
+import statistics
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from stratcli.errors import StratError
+
+app = typer.Typer(
+    help=(
+        "Plan contact-rich manipulation as a walk over strata. A task YAML names a MuJoCo "
+        "model, the passive (object) joints, the body pairs that may touch and a goal; "
+        "`strat plan` returns a hybrid path that makes and breaks contacts by itself."
+    ),
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+console = Console()
+err = Console(stderr=True)
+
+
+def _fail(exc: Exception) -> None:
+    err.print(f"[bold red]error:[/] {exc}", highlight=False)
+    raise typer.Exit(2)
+
+
+@app.command()
+def plan(
+    task: Annotated[Path, typer.Argument(help="task YAML, e.g. tasks/planar_push.yaml")],
+    seed: Annotated[int | None, typer.Option(help="random seed (default: the task's seed)")] = None,
+    out: Annotated[
+        Path | None, typer.Option(help="plan file (default results/<task>/plans/seed<N>.json)")
+    ] = None,
+    time_limit: Annotated[
+        float | None, typer.Option(help="planning time limit [s] (default: the task's)")
+    ] = None,
+) -> None:
+    """Plan a task and write the plan (JSON) with its compiled model (MJCF) next to it.
+
+    Exits 0 when the goal is reached, 1 when a limit ran out (the plan to the closest
+    node is still written, marked unsolved), 2 on bad input.
+    """
+    from stratcli.solve import plan_task
+
+    try:
+        outcome = plan_task(task, seed=seed, out=out, time_limit=time_limit)
+    except StratError as exc:
+        _fail(exc)
+        return
+    r, p = outcome.result, outcome.plan
+    st = r.stats
+    strata = []
+    for wp in p.waypoints:
+        label = "{" + ", ".join(wp.active) + "}"
+        if not strata or strata[-1] != label:
+            strata.append(label)
+    colour = "green" if r.solved else "yellow"
+    console.print(
+        f"[bold {colour}]{r.status.value}[/] {p.task_name} seed {p.seed}: {r.status.message}"
+    )
+    t = Table(show_header=False, box=None)
+    t.add_row("planning time", f"{st.planning_time_s * 1e3:.0f} ms")
+    t.add_row("makes / breaks", f"{st.makes} / {st.breaks}")
+    t.add_row("nodes", str(st.nodes))
+    t.add_row("path length", f"{st.path_length:.3f}")
+    t.add_row("waypoints", str(len(p.waypoints)))
+    walk = " -> ".join(strata)
+    t.add_row(
+        "strata visited", f"{st.strata_visited}: {walk if len(walk) < 400 else walk[:400] + ' ...'}"
+    )
+    if not r.solved:
+        t.add_row("goal distance", f"{st.goal_distance:.3g} (1 = at tolerance)")
+    t.add_row("plan", str(outcome.path))
+    console.print(t)
+    raise typer.Exit(0 if r.solved else 1)
+
+
+@app.command()
+def check(
+    plan_file: Annotated[
+        Path, typer.Argument(metavar="PLAN", help="plan JSON written by `strat plan`")
+    ],
+) -> None:
+    """Re-check a plan against its model file, independently of the planner.
+
+    Verifies every pair's gap at every waypoint and interpolated midpoint, the active
+    labels, that the object moves only under the minimum-contact rule and inside its
+    contact cones, joint limits, sticking points, the goal and the make/break counts.
+    Exits 1 on any violation.
+    """
+    from stratcli.check import check_plan
+
+    try:
+        report = check_plan(plan_file)
+    except StratError as exc:
+        _fail(exc)
+        return
+    if report.ok:
+        console.print(
+            f"[bold green]ok[/] {plan_file}: {report.checked_waypoints} waypoints, "
+            f"{report.checked_midpoints} midpoints, {report.makes} makes / {report.breaks} "
+            f"breaks, deepest penetration {report.max_penetration:.2g} m"
+        )
+        return
+    console.print(f"[bold red]{report.violation_count} violation(s)[/] in {plan_file}:")
+    for v in report.violations:
+        console.print(f"  - {v}", highlight=False)
+    raise typer.Exit(1)
+
+
+@app.command()
+def tasks(
+    folder: Annotated[Path, typer.Argument(help="folder of task YAML files")] = Path("tasks"),
+) -> None:
+    """List and validate every task in a folder (loads each model)."""
+    from stratcli.scene import load_scene
+
+    files = sorted(folder.glob("*.yaml")) + sorted(folder.glob("*.yml"))
+    if not files:
+        _fail(StratError(f"no task files (*.yaml) in {folder}"))
+    t = Table("task", "n", "|I|", "passive", "goal", "status")
+    bad = 0
+    for f in files:
+        try:
+            sc = load_scene(f)
+        except StratError as exc:
+            bad += 1
+            t.add_row(f.name, "", "", "", "", f"[red]{exc}[/]")
+            continue
+        n = sc.model.nv - len(sc.locked_dofs)
+        goal = []
+        if sc.goal.se2:
+            goal.append("SE(2) pose")
+        if sc.goal.ball:
+            goal.append("orientation")
+        if sc.goal.joints:
+            goal.append("joints")
+        if sc.goal.active:
+            goal.append("contacts " + ", ".join(sc.pairs[i].name for i in sc.goal.active))
+        t.add_row(
+            f.name,
+            str(n),
+            str(len(sc.pairs)),
+            ", ".join(sc.passive_joints) or "-",
+            "; ".join(goal),
+            "[green]ok[/]",
+        )
+    console.print(t)
+    raise typer.Exit(1 if bad else 0)
+
+
+@app.command()
+def inspect(
+    model: Annotated[
+        str,
+        typer.Argument(
+            help="an MJCF path, or a Menagerie robot[/entry] e.g. franka_emika_panda/panda"
+        ),
+    ],
+) -> None:
+    """List the bodies, joints and geoms of a model, to help write a task's pairs."""
+    from stratcli.scene import inspect_model
+
+    try:
+        info = inspect_model(model)
+    except StratError as exc:
+        _fail(exc)
+        return
+    console.print(f"[bold]{info.source}[/]: nq={info.nq} nv={info.nv}")
+    jt = Table("joint", "type", "range", title="joints")
+    for j in info.joints:
+        jt.add_row(
+            j.name, j.type, "-" if j.range is None else f"[{j.range[0]:.4g}, {j.range[1]:.4g}]"
+        )
+    console.print(jt)
+    bt = Table("body", "parent", "collision geoms", title="bodies")
+    for b in info.bodies:
+        geoms = [g.name or f"({g.type})" for g in info.geoms if g.body == b.name and g.collision]
+        bt.add_row(b.name, b.parent, ", ".join(geoms))
+    console.print(bt)
+    if info.keyframes:
+        console.print("keyframes: " + ", ".join(info.keyframes))
+
+
+@app.command()
+def bench(
+    task_files: Annotated[
+        list[Path] | None,
+        typer.Argument(metavar="[TASKS]...", help="task YAMLs (default: tasks/*.yaml)"),
+    ] = None,
+    trials: Annotated[int, typer.Option(help="seeds per task")] = 48,
+    workers: Annotated[int, typer.Option(help="worker processes (default: cores)")] = 0,
+    time_limit: Annotated[float | None, typer.Option(help="per-trial limit [s]")] = None,
+    seed_base: Annotated[int, typer.Option(help="first seed")] = 0,
+    out: Annotated[Path, typer.Option(help="results folder")] = Path("results"),
+    resume: Annotated[
+        bool, typer.Option(help="run only the seeds missing from trials.jsonl")
+    ] = False,
+) -> None:
+    """Run many seeds per task, one worker process per trial capped to one thread.
+
+    Each trial is timed as planning wall time after model load and appended at once to
+    <out>/<task>/trials.jsonl; plans go to <out>/<task>/plans/.
+    """
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeRemainingColumn,
+    )
+
+    from stratcli.bench import run_bench
+    from stratcli.scene import load_scene
+
+    files = task_files or sorted(Path("tasks").glob("*.yaml"))
+    named = []
+    for f in files:
+        try:
+            named.append((load_scene(f).name, str(f)))
+        except StratError as exc:
+            _fail(exc)
+    n_workers = workers or os.cpu_count() or 1
+    state: dict[str, dict[str, list[float] | int]] = {
+        n: {"times": [], "solved": 0, "done": 0} for n, _ in named
+    }
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[info]}"),
+        TimeRemainingColumn(),
+        console=console,
+    ) as progress:
+        bars = {n: progress.add_task(n, total=trials, info="") for n, _ in named}
+
+        def on_result(name: str, rec: dict[str, object]) -> None:
+            s = state[name]
+            s["done"] = int(s["done"]) + 1  # type: ignore[call-overload]
+            if rec.get("solved"):
+                s["solved"] = int(s["solved"]) + 1  # type: ignore[call-overload]
+            if rec.get("time_s") is not None:
+                s["times"].append(float(rec["time_s"]))  # type: ignore[union-attr, arg-type]
+            med = statistics.median(s["times"]) if s["times"] else float("nan")  # type: ignore[arg-type]
+            progress.update(
+                bars[name],
+                advance=1,
+                info=f"solved {s['solved']}/{s['done']}  median {med * 1e3:.0f} ms",
+            )
+
+        results = run_bench(
+            named,
+            trials=trials,
+            workers=n_workers,
+            out_dir=out,
+            seed_base=seed_base,
+            time_limit=time_limit,
+            resume=resume,
+            on_result=on_result,
+        )
+    from stratcli.bench import read_trials, summarize, trials_path
+
+    t = Table("task", "solved", "median time", "quickest", "makes / breaks")
+    for name, _ in named:
+        sm = summarize(read_trials(trials_path(out, name)))
+        med, mn = sm["median_time_s"], sm["min_time_s"]
+        t.add_row(
+            name,
+            f"{sm['solved']}/{sm['trials']}",
+            "-" if med is None else f"{float(med) * 1e3:.0f} ms",  # type: ignore[arg-type]
+            "-" if mn is None else f"{float(mn) * 1e3:.0f} ms",  # type: ignore[arg-type]
+            f"{sm['median_makes']} / {sm['median_breaks']}",
+        )
+    console.print(t)
+    del results
+
+
+def main() -> None:
+    """Entry point that never shows a traceback for a user error."""
+    try:
+        app()
+    except StratError as exc:  # pragma: no cover - commands catch their own
+        err.print(f"[bold red]error:[/] {exc}")
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,34 @@
+"""Planner settings: the `planner:` section of a task file."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field
+
+__all__ = ["PlannerConfig"]
+
+
+class PlannerConfig(BaseModel):
+    """Tuning of the stratified RRT. Every field has a default; units in brackets."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    step: float = Field(
+        0.02, gt=0, description="length of one geodesic step, weighted metric [m or rad]"
+    )
+    contact_tol: float = Field(
+        1e-3, gt=0, description="a pair with gap below this is active (in contact) [m]"
+    )
+    time_limit: float = Field(10.0, gt=0, description="planning wall-time limit [s]")
+    max_nodes: int = Field(20000, gt=0, description="node limit of the tree")
+    goal_bias: float = Field(0.3, ge=0, le=1, description="probability that a target is the goal")
+    reach: float = Field(
+        0.05, gt=0, description="a contact whose gap is below this may be made directly [m]"
+    )
+    extend_steps: int = Field(30, gt=0, description="geodesic steps per extension at most")
+    object_weight: float = Field(
+        10.0, gt=0, description="weight of passive coordinates in the nearest-node metric"
+    )
+    cutoff: float = Field(0.1, gt=0, description="distance queries beyond this gap are skipped [m]")
+    contact_candidates: int = Field(
+        6, gt=0, description="contact placements tried when touching the object anew"
+    )

@@ -1,0 +1,181 @@
+"""Signed distances phi_i(q) of body pairs and their gradients, from MuJoCo.
+
+This is the only planning module that calls MuJoCo. One `Geometry` owns one `MjData`;
+`set_qpos` does the two calls distances and Jacobians need (`mj_kinematics` places the
+geoms for `mj_geomDistance`, `mj_comPos` fills `cdof` for `mj_jac`), and nothing else of
+`mj_forward`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+
+from stratcli.scene import PairSpec
+
+__all__ = ["Geometry"]
+
+_PLANE = int(mujoco.mjtGeom.mjGEOM_PLANE)
+_HFIELD = int(mujoco.mjtGeom.mjGEOM_HFIELD)
+
+
+class Geometry:
+    """Signed distances, witness points and gradients for a fixed list of body pairs.
+
+    A pair's phi is the minimum over its geom pairs of `mj_geomDistance`. Geom pairs whose
+    bounding spheres are farther apart than `cutoff` are never queried: their phi is the
+    bounding-sphere lower bound, which is all a gap check needs.
+
+    Args:
+        model: the compiled model.
+        pairs: the task's body pairs; their geom ids are flattened once here.
+        cutoff: distance beyond which pairs are not queried [m].
+    """
+
+    def __init__(self, model: mujoco.MjModel, pairs: Sequence[PairSpec], *, cutoff: float):
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.cutoff = float(cutoff)
+        self.npairs = len(pairs)
+        g1: list[int] = []
+        g2: list[int] = []
+        starts: list[int] = []
+        for pair in pairs:
+            starts.append(len(g1))
+            for a in pair.geom_ids1:
+                for b in pair.geom_ids2:
+                    g1.append(a)
+                    g2.append(b)
+        self.g1 = np.array(g1, dtype=np.intp)
+        self.g2 = np.array(g2, dtype=np.intp)
+        self.starts = np.array(starts, dtype=np.intp)
+        self.ends = np.append(self.starts[1:], len(g1)).astype(np.intp)
+        self._g1_list = g1
+        self._g2_list = g2
+        self.body1 = np.array([p.body1_id for p in pairs], dtype=np.intp)
+        self.body2 = np.array([p.body2_id for p in pairs], dtype=np.intp)
+        rb = model.geom_rbound
+        self.rsum = rb[self.g1] + rb[self.g2]
+        gt = model.geom_type
+        # planes and height fields have no bounding sphere: always query them
+        self.unbounded = (
+            (gt[self.g1] == _PLANE)
+            | (gt[self.g2] == _PLANE)
+            | (gt[self.g1] == _HFIELD)
+            | (gt[self.g2] == _HFIELD)
+            | (rb[self.g1] <= 0)
+            | (rb[self.g2] <= 0)
+        )
+        ngp = len(g1)
+        self.phi_gp = np.full(ngp, np.inf)  # (ngp,) per geom pair
+        self.fromto = np.zeros((ngp, 6))  # witness points, valid where queried
+        self.phi = np.full(self.npairs, np.inf)  # (npairs,) per body pair
+        self.queried = np.zeros(ngp, dtype=bool)
+        self._last_normal = np.tile(np.array([0.0, 0.0, 1.0]), (self.npairs, 1))
+        nv = model.nv
+        self._jac1 = np.zeros((3, nv))
+        self._jac2 = np.zeros((3, nv))
+        self.queries = 0  # mj_geomDistance calls, for profiling
+
+    # ------------------------------------------------------------------ state
+    def set_qpos(self, qpos: np.ndarray) -> None:
+        """Place every body at `qpos` (nq,): kinematics and cdof, nothing more."""
+        self.data.qpos[:] = qpos
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+
+    def evaluate(self) -> np.ndarray:
+        """Signed distance of every pair at the current state [m], (npairs,).
+
+        Returns a view that the next call overwrites.
+        """
+        m, d = self.model, self.data
+        xpos = d.geom_xpos
+        diff = xpos[self.g1] - xpos[self.g2]
+        lb = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - self.rsum
+        near = (lb < self.cutoff) | self.unbounded
+        self.phi_gp[:] = lb
+        self.queried[:] = near
+        cutoff = self.cutoff
+        g1, g2, ft, phi_gp = self._g1_list, self._g2_list, self.fromto, self.phi_gp
+        idx = np.flatnonzero(near)
+        self.queries += len(idx)
+        for k in idx.tolist():
+            phi_gp[k] = mujoco.mj_geomDistance(m, d, g1[k], g2[k], cutoff, ft[k])
+        if len(phi_gp):
+            self.phi[:] = np.minimum.reduceat(phi_gp, self.starts)
+        return self.phi
+
+    # --------------------------------------------------------------- geometry
+    def argmin(self, i: int) -> int:
+        """Index of the geom pair that realises pair i's distance."""
+        s, e = self.starts[i], self.ends[i]
+        return int(s + np.argmin(self.phi_gp[s:e]))
+
+    def witness(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Witness points p1 on body1, p2 on body2 and the normal n from body1 to body2.
+
+        The normal is sign(phi) (p2 - p1) / |p2 - p1|: the difference flips in
+        penetration and the sign puts it back. When the points coincide the last good
+        normal of that pair is kept.
+        """
+        k = self.argmin(i)
+        if not self.queried[k]:
+            # a pair beyond the cut-off has no witness points; query it now
+            self.phi_gp[k] = mujoco.mj_geomDistance(
+                self.model, self.data, self._g1_list[k], self._g2_list[k], np.inf, self.fromto[k]
+            )
+            self.queried[k] = True
+        p1 = self.fromto[k, :3]
+        p2 = self.fromto[k, 3:]
+        diff = p2 - p1
+        nrm = float(np.sqrt(diff @ diff))
+        if nrm > 1e-9:
+            n = diff / nrm if self.phi_gp[k] >= 0 else -diff / nrm
+            self._last_normal[i] = n
+        else:
+            n = self._last_normal[i].copy()
+        return p1.copy(), p2.copy(), n
+
+    def point_jacobian(
+        self, body: int, point: np.ndarray, out: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Translational Jacobian (3, nv) of the world point `point` fixed to `body`."""
+        if out is None:
+            out = np.zeros((3, self.model.nv))
+        mujoco.mj_jac(self.model, self.data, out, None, point, body)
+        return out
+
+    def gradient(self, i: int) -> np.ndarray:
+        """Gradient of phi_i in tangent coordinates, (nv,): n^T (J(b2, p2) - J(b1, p1))."""
+        p1, p2, n = self.witness(i)
+        mujoco.mj_jac(self.model, self.data, self._jac1, None, p1, int(self.body1[i]))
+        mujoco.mj_jac(self.model, self.data, self._jac2, None, p2, int(self.body2[i]))
+        return n @ (self._jac2 - self._jac1)
+
+    def body_frame(self, body: int) -> tuple[np.ndarray, np.ndarray]:
+        """World position (3,) and rotation matrix (3, 3) of a body, copies."""
+        return self.data.xpos[body].copy(), self.data.xmat[body].reshape(3, 3).copy()
+
+    def to_world(self, body: int, local: np.ndarray) -> np.ndarray:
+        """World position of a point given in a body's frame."""
+        return self.data.xpos[body] + self.data.xmat[body].reshape(3, 3) @ local
+
+    def to_local(self, body: int, world: np.ndarray) -> np.ndarray:
+        """A world point expressed in a body's frame."""
+        return self.data.xmat[body].reshape(3, 3).T @ (world - self.data.xpos[body])
+
+    # ------------------------------------------------------------ coordinates
+    def integrate(self, qpos: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """qpos moved by the tangent vector dq (nv,), as a new array."""
+        out = qpos.copy()
+        mujoco.mj_integratePos(self.model, out, dq, 1.0)
+        return out
+
+    def difference(self, q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
+        """Tangent vector (nv,) that takes q1 to q2."""
+        out = np.zeros(self.model.nv)
+        mujoco.mj_differentiatePos(self.model, out, 1.0, q1, q2)
+        return out

@@ -1,0 +1,322 @@
+"""The stratified RRT: one tree whose nodes carry (q, active set, sticking anchors).
+
+The planner knows the `StratifiedSpace` interface (targets, a metric, and the make /
+within / break moves), not MuJoCo or YAML. Toward each sampled target an extension tries,
+in order: make the target's nearest contact if it is within reach, move within the
+current stratum, break a contact the target does not hold. A node whose stratum cannot
+move the object is first brought into contact with it where it lies ("touch where it
+is"), at a place whose contact cone admits the motion the target asks of the object.
+"""
+
+from __future__ import annotations
+
+import enum
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from stratcli.space import Segment, StratifiedSpace, Waypoint
+from stratcli.stratum import State
+
+__all__ = ["Status", "PlanStats", "PlanResult", "Planner", "walk_counts"]
+
+
+class Status(enum.Enum):
+    """How a planning run ended."""
+
+    SOLVED = "solved"
+    TIME_LIMIT = "time_limit"
+    NODE_LIMIT = "node_limit"
+
+    @property
+    def message(self) -> str:
+        return {
+            Status.SOLVED: "a hybrid path reaches the goal",
+            Status.TIME_LIMIT: "the time limit ran out before the goal was reached",
+            Status.NODE_LIMIT: "the node limit was reached before the goal was reached",
+        }[self]
+
+
+@dataclass
+class PlanStats:
+    """Counts of one run; makes/breaks/strata are those of the returned path."""
+
+    planning_time_s: float = 0.0
+    makes: int = 0
+    breaks: int = 0
+    nodes: int = 0
+    path_length: float = 0.0
+    strata_visited: int = 0
+    extensions: int = 0
+    rejected_projections: int = 0
+    goal_distance: float = 0.0
+    moves: dict[str, int] = field(default_factory=dict)  # segments tried, by move and end
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """The outcome: status, the hybrid path (to the goal, or to the closest node) and stats."""
+
+    status: Status
+    path: tuple[Waypoint, ...]
+    stats: PlanStats
+
+    @property
+    def solved(self) -> bool:
+        return self.status is Status.SOLVED
+
+
+def walk_counts(path: tuple[Waypoint, ...] | list[Waypoint]) -> tuple[int, int, int]:
+    """Contacts made, contacts broken and strata visited along a path, from its labels."""
+    makes = breaks = 0
+    strata = 1 if path else 0
+    for a, b in zip(path, path[1:], strict=False):
+        sa, sb = set(a.state.active), set(b.state.active)
+        makes += len(sb - sa)
+        breaks += len(sa - sb)
+        if sa != sb:
+            strata += 1
+    return makes, breaks, strata
+
+
+class Planner:
+    """A single RRT over the strata of a space.
+
+    Args:
+        space: the stratified space.
+        seed: seed of the random generator; the same seed gives the same tree.
+    """
+
+    def __init__(self, space: StratifiedSpace, *, seed: int):
+        self.space = space
+        self.cfg = space.cfg
+        self.rng = np.random.default_rng(seed)
+        cap = self.cfg.max_nodes + 64
+        self.Q = np.zeros((cap, space.nq))  # node configurations, preallocated
+        self.states: list[State] = []
+        self.parent: list[int] = []
+        self.segment: list[tuple[Waypoint, ...]] = []  # waypoints from parent to node
+        self.leaf: dict[bytes, list[int]] = {}  # object pose -> nodes holding it
+        self.goal_dist: list[float] = []
+        w = np.zeros(space.nv)
+        w[space.all_cols] = space.weights[space.all_cols]
+        self.w = w
+        self.stats = PlanStats()
+        self._solved_node = -1
+
+    # ------------------------------------------------------------------ tree
+    def _object_key(self, q: np.ndarray) -> bytes:
+        s = self.space
+        return np.round(s.with_object_of(np.zeros_like(q), q), 9).tobytes()
+
+    def _add(self, parent: int, wps: tuple[Waypoint, ...]) -> int:
+        state = wps[-1].state
+        k = len(self.states)
+        self.Q[k] = state.q
+        self.states.append(state)
+        self.parent.append(parent)
+        self.segment.append(wps)
+        self.leaf.setdefault(self._object_key(state.q), []).append(k)
+        gd = self.space.goal.distance(state.q, state.active)
+        self.goal_dist.append(gd)
+        if gd <= 1.0 and self._solved_node < 0:
+            self._solved_node = k
+        return k
+
+    def _add_segment(self, parent: int, seg: Segment, *, every: int = 6) -> int:
+        """Add a segment's waypoints as a chain of nodes (one per `every` waypoints)."""
+        wps = seg.waypoints
+        k = parent
+        for s in range(0, len(wps), every):
+            k = self._add(k, wps[s : s + every])
+            if self._solved_node >= 0:
+                break
+        return k
+
+    def _nearest(self, q: np.ndarray, among: list[int] | None = None) -> int:
+        N = len(self.states)
+        if among is None:
+            D = self.space.differences(self.Q[:N], q)
+            return int(np.argmin(D * D @ self.w))
+        idx = np.array(among)
+        D = self.space.differences(self.Q[idx], q)
+        return int(idx[np.argmin(D * D @ self.w)])
+
+    def _record(self, move: str, seg: Segment) -> None:
+        key = f"{move}:{seg.end}"
+        self.stats.moves[key] = self.stats.moves.get(key, 0) + 1
+
+    # --------------------------------------------------------------- targets
+    def _sample_target(self) -> tuple[np.ndarray, tuple[int, ...]]:
+        s, rng = self.space, self.rng
+        q = s.random_config(rng, s.start_q)
+        if rng.random() < self.cfg.goal_bias:
+            q = s.goal.apply(q)
+            active = tuple(s.goal.spec.active)
+            if active:
+                pr = s.project(q, active, object_free=False)
+                if pr.converged:
+                    return pr.q, pr.active
+            return q, active
+        pool = s.support_pairs if len(s.support_pairs) else s.contact_pairs
+        kmax = max(1, s.scene.min_contacts)
+        k = int(rng.integers(0, min(kmax, len(pool)) + 1)) if len(pool) else 0
+        active = tuple(sorted(rng.choice(pool, size=k, replace=False).tolist())) if k else ()
+        if active:
+            pr = s.project(q, active, object_free=s.supported(active))
+            if pr.converged:
+                return pr.q, pr.active
+        return q, active
+
+    # ------------------------------------------------------------ extension
+    def _moves_object(self, state: State, target: np.ndarray) -> bool:
+        s = self.space
+        if len(s.object_cols) == 0:
+            return False
+        d = s.difference(state.q, target)[s.object_cols]
+        return float(np.max(np.abs(d))) > 1e-3
+
+    def _needs_object_motion(self, state: State, target: np.ndarray) -> bool:
+        return not self.space.supported(state.active) and self._moves_object(state, target)
+
+    def _extend(self, i: int, target: np.ndarray, target_active: tuple[int, ...]) -> None:
+        s = self.space
+        self.stats.extensions += 1
+        node = self.states[i]
+        if self._needs_object_motion(node, target):
+            self._touch_and_push(i, target)
+            return
+        # 1. make the target's contact whose gap is smallest, if within reach
+        missing = [j for j in target_active if j not in node.active]
+        if missing:
+            phi = s.gaps(node.q)
+            j = min(missing, key=lambda p: phi[p])
+            if phi[j] < self.cfg.reach:
+                seg = s.make(node, j)
+                self._record("make", seg)
+                if seg.waypoints:
+                    i = self._add_segment(i, seg)
+                    node = self.states[i]
+                    if self._solved_node >= 0:
+                        return
+        # 2. move within the current stratum (a push, where the object may move)
+        push = s.supported(node.active) and self._moves_object(node, target)
+        seg = s.within(node, target, max_steps=self.cfg.extend_steps, drive_object=push)
+        self._record("within", seg)
+        if seg.waypoints:
+            self._add_segment(i, seg)
+            return
+        # 3. break a contact the target does not hold
+        extra = [j for j in node.active if j not in target_active]
+        if extra:
+            j = int(self.rng.choice(extra))
+            seg = s.break_contact(node, j)
+            self._record("break", seg)
+            if seg.waypoints:
+                self._add_segment(i, seg)
+
+    def _touch_and_push(self, i: int, target: np.ndarray) -> None:
+        """Touch the object where it lies, where the cone admits the motion asked, then push."""
+        s, rng, cfg = self.space, self.rng, self.cfg
+        node = self.states[i]
+        desired = s.difference(node.q, target)
+        have = [j for j in node.active if s.support[j]]
+        need = max(s.scene.min_contacts - len(have), 1)
+        free_support = [j for j in s.support_pairs.tolist() if j not in node.active]
+        if not free_support:
+            return
+        best: tuple[float, np.ndarray, tuple[int, ...]] | None = None
+        for _ in range(cfg.contact_candidates):
+            q = s.with_object_of(s.random_config(rng, node.q), node.q)
+            pick = rng.choice(free_support, size=min(need, len(free_support)), replace=False)
+            active = tuple(sorted(set(node.active) | set(pick.tolist())))
+            pr = s.project(q, active, object_free=False)
+            if not pr.converged or not s.supported(pr.active):
+                continue
+            score = s.push_alignment(pr.q, pr.active, desired)
+            if best is None or score > best[0]:
+                best = (score, pr.q, pr.active)
+        if best is None or best[0] <= 0.0:
+            return
+        _score, q_contact, contact_set = best
+        # approach from the node of this object pose nearest the contact configuration,
+        # object held still; touching it elsewhere first, slide on toward the contact
+        leaf = self.leaf.get(self._object_key(node.q), [i])
+        # a node pinned to the object (supported, sticking) cannot slide toward the contact
+        free = [
+            k for k in leaf if not (s.supported(self.states[k].active) and self.states[k].anchors)
+        ] or [i]
+        j = self._nearest(q_contact, free)
+        for _ in range(3):
+            seg = s.within(self.states[j], q_contact, max_steps=cfg.extend_steps, object_free=False)
+            self._record("approach", seg)
+            if not seg.waypoints:
+                return
+            j = self._add_segment(j, seg)
+            if self._solved_node >= 0 or seg.end != "contact":
+                break
+        state = self.states[j]
+        missing = [p for p in contact_set if p not in state.active]
+        if missing and not s.supported(state.active):
+            phi = s.gaps(state.q)
+            p = min(missing, key=lambda k: phi[k])
+            if phi[p] >= cfg.reach:
+                return
+            seg = s.make(state, p)
+            self._record("make", seg)
+            if not seg.waypoints:
+                return
+            j = self._add_segment(j, seg)
+            state = self.states[j]
+        if not s.supported(state.active) or self._solved_node >= 0:
+            return
+        seg = s.within(state, target, max_steps=cfg.extend_steps, drive_object=True)
+        self._record("push", seg)
+        if seg.waypoints:
+            self._add_segment(j, seg)
+
+    # ------------------------------------------------------------------ solve
+    def solve(self, *, time_limit: float | None = None, max_nodes: int | None = None) -> PlanResult:
+        """Grow the tree until a node reaches the goal or a limit is hit."""
+        s = self.space
+        time_limit = self.cfg.time_limit if time_limit is None else time_limit
+        max_nodes = self.cfg.max_nodes if max_nodes is None else min(max_nodes, self.cfg.max_nodes)
+        t0 = time.perf_counter()
+        start = s.state_at(s.start_q)
+        self._add(-1, (Waypoint(start, "start"),))
+        status = Status.SOLVED
+        while self._solved_node < 0:
+            if time.perf_counter() - t0 > time_limit:
+                status = Status.TIME_LIMIT
+                break
+            if len(self.states) >= max_nodes:
+                status = Status.NODE_LIMIT
+                break
+            target, target_active = self._sample_target()
+            i = self._nearest(target)
+            self._extend(i, target, target_active)
+        elapsed = time.perf_counter() - t0
+        end = self._solved_node if self._solved_node >= 0 else int(np.argmin(self.goal_dist))
+        path = self._path_to(end)
+        st = self.stats
+        st.planning_time_s = elapsed
+        st.nodes = len(self.states)
+        st.makes, st.breaks, st.strata_visited = walk_counts(path)
+        st.path_length = sum(
+            s.length(s.difference(a.state.q, b.state.q))
+            for a, b in zip(path, path[1:], strict=False)
+        )
+        st.rejected_projections = s.proj.rejected
+        st.goal_distance = 0.0 if status is Status.SOLVED else float(self.goal_dist[end])
+        return PlanResult(status, path, st)
+
+    def _path_to(self, k: int) -> tuple[Waypoint, ...]:
+        chain = []
+        while k >= 0:
+            chain.append(k)
+            k = self.parent[k]
+        out: list[Waypoint] = []
+        for k in reversed(chain):
+            out.extend(self.segment[k])
+        return tuple(out)

@@ -1,0 +1,239 @@
+"""Projection onto a stratum (Gauss-Newton, least W-norm), relabelled by the set it reaches."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from stratcli.distance import Geometry
+from stratcli.scene import PairSpec
+from stratcli.stratum import Anchor, stack_rows
+
+__all__ = ["Projection", "Projector"]
+
+
+@dataclass(frozen=True)
+class Projection:
+    """The outcome of one projection.
+
+    `active` is the active set actually reached, which may hold more contacts than the
+    one asked for; `reason` says why an unconverged projection stopped.
+    """
+
+    q: np.ndarray
+    converged: bool
+    iterations: int
+    residual: float
+    active: tuple[int, ...]
+    anchors: tuple[Anchor, ...]
+    path: tuple[np.ndarray, ...] = ()
+    reason: str = ""
+
+
+class Projector:
+    """Projects configurations onto h_A = 0 without passing through any surface.
+
+    Args:
+        geo: the geometry (its state is left at the last configuration evaluated).
+        pairs: the task's pairs (contact/apart and stick flags are read here).
+        contact_tol: a contact pair with phi at most this is active [m].
+        offset: the gap at which an active contact is held [m], below contact_tol.
+        lower, upper: (nq,) joint limits on qpos entries (-inf/inf where unlimited).
+        winv: (nv,) inverse metric weights of the tangent coordinates.
+    """
+
+    def __init__(
+        self,
+        geo: Geometry,
+        pairs: Sequence[PairSpec],
+        *,
+        contact_tol: float,
+        offset: float,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        winv: np.ndarray,
+    ):
+        self.geo = geo
+        self.contact = np.array([p.contact for p in pairs], dtype=bool)
+        self.apart = ~self.contact
+        self.stick = np.array([p.stick for p in pairs], dtype=bool)
+        self.contact_tol = contact_tol
+        self.offset = offset
+        self.lower = lower
+        self.upper = upper
+        self.limited = np.isfinite(lower) | np.isfinite(upper)
+        self.winv = winv
+        self.rejected = 0  # projections that did not converge, for the stats
+
+    # ----------------------------------------------------------------- pieces
+    def evaluate(self, q: np.ndarray) -> np.ndarray:
+        """Place q and return a copy of every pair's phi."""
+        self.geo.set_qpos(q)
+        return self.geo.evaluate().copy()
+
+    def clip(self, q: np.ndarray) -> np.ndarray:
+        """q with limited coordinates clipped into their range (in place)."""
+        np.clip(q, self.lower, self.upper, out=q)
+        return q
+
+    def within_limits(self, q: np.ndarray) -> bool:
+        """Whether every limited coordinate is inside its range."""
+        return bool(np.all(q >= self.lower - 1e-9) and np.all(q <= self.upper + 1e-9))
+
+    def advance(
+        self, q: np.ndarray, phi: np.ndarray, dq: np.ndarray, active: set[int]
+    ) -> tuple[np.ndarray, np.ndarray, str]:
+        """Move q by dq, shortening the step where an inactive pair would pass its surface.
+
+        A contact pair that would cross zero is stopped near the held gap (it then joins
+        the active set); an apart pair is stopped before it touches and the move fails.
+
+        Returns:
+            (q_new, phi_new, reason) with reason "" on success, else "apart" or "penetration".
+        """
+        geo, tol = self.geo, self.contact_tol
+        scale = 1.0
+        for _ in range(6):
+            q_new = self.clip(geo.integrate(q, scale * dq))
+            phi_new = self.evaluate(q_new)
+            inactive = np.ones(len(phi), dtype=bool)
+            if active:
+                inactive[list(active)] = False
+            hit_contact = inactive & self.contact & (phi_new < 0.0)
+            hit_apart = self.apart & (phi_new <= tol)
+            if not (hit_contact.any() or hit_apart.any()):
+                return q_new, phi_new, ""
+            # secant estimate of where the first crossing pair reaches its safe gap
+            t = 1.0
+            for i in np.flatnonzero(hit_contact | hit_apart):
+                target = self.offset if self.contact[i] else 2.0 * tol
+                drop = phi[i] - phi_new[i]
+                if drop > 1e-12:
+                    t = min(t, max(0.0, (phi[i] - target) / drop))
+                else:
+                    t = 0.0
+            if t <= 1e-6:
+                break
+            scale *= 0.98 * t
+        # the remaining overlap is within tolerance for contact pairs; apart pairs fail
+        if hit_apart.any():
+            return q, phi, "apart"
+        if np.any(phi_new[hit_contact] < -0.5 * tol):
+            return q, phi, "penetration"
+        return q_new, phi_new, ""
+
+    def join(self, phi: np.ndarray, active: set[int], release: int = -1) -> None:
+        """Add every contact pair whose gap has closed to the active set (relabel).
+
+        `release` is a pair being broken: it stays out while its gap is still opening.
+        """
+        closed = np.flatnonzero(self.contact & (phi <= self.contact_tol))
+        active.update(c for c in closed.tolist() if c != release)
+
+    def record_anchors(self, active: set[int], anchors: tuple[Anchor, ...]) -> tuple[Anchor, ...]:
+        """Anchors for sticking pairs in the active set that have none yet.
+
+        The recorded point is the midpoint of the witness points, written in both body
+        frames, so holding it pins the same material point of each body.
+        """
+        have = {a.pair for a in anchors}
+        new = list(anchors)
+        geo = self.geo
+        for i in sorted(active):
+            if self.stick[i] and i not in have:
+                p1, p2, _ = geo.witness(i)
+                mid = 0.5 * (p1 + p2)
+                b1, b2 = int(geo.body1[i]), int(geo.body2[i])
+                new.append(Anchor(i, geo.to_local(b1, mid), geo.to_local(b2, mid)))
+        return tuple(a for a in new if a.pair in active)
+
+    # ------------------------------------------------------------- projection
+    def project(
+        self,
+        q0: np.ndarray,
+        active: Sequence[int],
+        anchors: tuple[Anchor, ...],
+        cols: np.ndarray,
+        *,
+        step_cap: float = np.inf,
+        max_iter: int = 30,
+        tol: float = 1e-7,
+        record: bool = False,
+        phi0: np.ndarray | None = None,
+        release: int = -1,
+    ) -> Projection:
+        """Project q0 onto the stratum of `active` over the tangent columns `cols`.
+
+        Each Newton step is the least W-norm correction -W^-1 J^T (J W^-1 J^T)^-1 h, capped
+        at `step_cap` (weighted norm); a pair that closes on the way joins the set and the
+        solve continues. With `record`, every iterate is kept as a path: a make move is
+        such a capped, recorded projection.
+
+        Args:
+            q0: (nq,) start configuration.
+            active: pairs to hold.
+            anchors: sticking anchors held (pins replace the phi row of their pair).
+            cols: tangent columns that may move (robot, plus object when it is free).
+            step_cap: largest step per iteration in the weighted norm.
+            max_iter: iteration cap.
+            tol: residual tolerance, max |h| [m].
+            record: keep the iterates.
+            phi0: phi at q0 if already evaluated (the geometry must be at q0).
+            release: a pair being broken: it does not rejoin the set while it opens.
+
+        Returns:
+            A Projection labelled by the active set reached.
+        """
+        q = q0.copy()
+        phi = self.evaluate(q) if phi0 is None else phi0
+        if np.any(self.apart & (phi <= self.contact_tol)):
+            return self._fail(q, 0, np.inf, active, anchors, "apart")
+        A = set(active)
+        self.join(phi, A, release)
+        path: list[np.ndarray] = []
+        winv = self.winv[cols]
+        residual = np.inf
+        for it in range(max_iter + 1):
+            rows = stack_rows(self.geo, tuple(sorted(A)), anchors, cols, self.offset)
+            residual = float(np.max(np.abs(rows.h))) if len(rows.h) else 0.0
+            if not np.isfinite(residual):
+                return self._fail(q, it, residual, A, anchors, "nan")
+            if residual < tol:
+                anchors = self.record_anchors(A, anchors)
+                return Projection(q, True, it, residual, tuple(sorted(A)), anchors, tuple(path))
+            if it == max_iter:
+                break
+            JW = rows.J * winv  # (k, c)
+            try:
+                y = np.linalg.solve(JW @ rows.J.T, rows.h)
+            except np.linalg.LinAlgError:
+                return self._fail(q, it, residual, A, anchors, "licq")
+            step = -(JW.T @ y)  # (c,)
+            norm = float(np.sqrt(np.sum(step * step / winv)))
+            if not np.isfinite(norm):
+                return self._fail(q, it, residual, A, anchors, "licq")
+            if norm > step_cap:
+                step *= step_cap / norm
+            dq = np.zeros(self.geo.model.nv)
+            dq[cols] = step
+            q, phi, reason = self.advance(q, phi, dq, A)
+            if reason:
+                return self._fail(q, it, residual, A, anchors, reason)
+            self.join(phi, A, release)
+            if record:
+                path.append(q.copy())
+        return self._fail(q, max_iter, residual, A, anchors, "diverged")
+
+    def _fail(
+        self,
+        q: np.ndarray,
+        it: int,
+        residual: float,
+        active: set[int] | Sequence[int],
+        anchors: tuple[Anchor, ...],
+        reason: str,
+    ) -> Projection:
+        self.rejected += 1
+        return Projection(q, False, it, residual, tuple(sorted(active)), anchors, (), reason)

@@ -1,0 +1,527 @@
+"""The stratified configuration space of a scene: its coordinates, metric and moves.
+
+The planner sees only this interface: states, targets, and three moves that each return
+a `Segment` (make a contact, move within the stratum along a discrete geodesic, break a
+contact). Everything geometric, and so every MuJoCo call through `Geometry`, is below it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from stratcli.distance import Geometry
+from stratcli.goal import Goal
+from stratcli.projection import Projection, Projector
+from stratcli.scene import Scene
+from stratcli.stratum import State, stack_rows, tangent_projector
+
+__all__ = ["Segment", "Waypoint", "StratifiedSpace"]
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """One configuration along a move, labelled with its active set and anchors."""
+
+    state: State
+    move: str  # "free" | "within" | "make" | "break" (the move that produced it)
+
+
+@dataclass(frozen=True)
+class Segment:
+    """The outcome of one move: the waypoints it produced (possibly none) and why it ended."""
+
+    waypoints: tuple[Waypoint, ...]
+    end: str  # "reached" | "contact" | "goal" | "cone" | "stuck" | "projection" | "limit" | ...
+
+    @property
+    def last(self) -> State | None:
+        return self.waypoints[-1].state if self.waypoints else None
+
+
+class StratifiedSpace:
+    """Coordinates, metric, sampling and moves of one scene's stratified space.
+
+    Args:
+        scene: the compiled scene.
+    """
+
+    def __init__(self, scene: Scene):
+        self.scene = scene
+        cfg = scene.planner
+        self.cfg = cfg
+        m = scene.model
+        self.model = m
+        self.nq, self.nv = m.nq, m.nv
+        self.pairs = scene.pairs
+        self.geo = Geometry(m, scene.pairs, cutoff=cfg.cutoff)
+        self.contact_tol = cfg.contact_tol
+        self.offset = 0.5 * cfg.contact_tol
+        self.goal = Goal(scene.goal)
+
+        # tangent columns: robot (neither locked nor passive) and object (passive)
+        locked = set(scene.locked_dofs.tolist())
+        passive = set(scene.passive_dofs.tolist())
+        self.robot_cols = np.array(
+            [j for j in range(self.nv) if j not in locked and j not in passive], dtype=np.intp
+        )
+        self.object_cols = np.array(sorted(passive), dtype=np.intp)
+        self.all_cols = np.sort(np.concatenate([self.robot_cols, self.object_cols]))
+        self.n = len(self.all_cols)
+        w = np.ones(self.nv)
+        w[self.object_cols] = cfg.object_weight
+        self.weights = w
+        winv = 1.0 / w
+
+        # joint limits on qpos entries (hinge/slide only; ball limits are not planned on)
+        lower = np.full(self.nq, -np.inf)
+        upper = np.full(self.nq, np.inf)
+        self._hinge_slide_q: list[int] = []  # qpos addresses of hinge/slide dofs we plan on
+        self._q_of_dof = np.full(self.nv, -1, dtype=np.intp)
+        self._ball: list[tuple[int, int]] = []  # (qposadr, dofadr) of ball joints
+        for j in range(m.njnt):
+            jt = int(m.jnt_type[j])
+            qa, da = m.jnt_qposadr[j], m.jnt_dofadr[j]
+            if jt in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
+                self._q_of_dof[da] = qa
+                if m.jnt_limited[j]:
+                    lower[qa], upper[qa] = m.jnt_range[j]
+            elif jt == int(mujoco.mjtJoint.mjJNT_BALL):
+                self._ball.append((qa, da))
+            else:
+                raise ValueError("free joints are not supported as planned coordinates")
+        self.lower, self.upper = lower, upper
+        self.proj = Projector(
+            self.geo,
+            scene.pairs,
+            contact_tol=cfg.contact_tol,
+            offset=self.offset,
+            lower=lower,
+            upper=upper,
+            winv=winv,
+        )
+        self.support = np.array([p.support for p in scene.pairs], dtype=bool)
+        self.contact_pairs = np.flatnonzero([p.contact for p in scene.pairs])
+        self.support_pairs = np.flatnonzero(self.support)
+        self.cone_cos = np.array([math.cos(math.radians(p.cone_deg)) for p in scene.pairs])
+        # which side of each pair carries the object (moves with passive coordinates)
+        self.object_side = np.zeros(len(scene.pairs), dtype=np.intp)  # 0: none, 1, 2
+        for i, p in enumerate(scene.pairs):
+            if self._moves_with_object(p.body2_id):
+                self.object_side[i] = 2
+            elif self._moves_with_object(p.body1_id):
+                self.object_side[i] = 1
+        self.start_q = scene.start_qpos.copy()
+        self._jac = np.zeros((3, self.nv))
+
+    # ------------------------------------------------------------ structure
+    def _moves_with_object(self, body: int) -> bool:
+        """Whether a passive joint lies on the body's kinematic chain."""
+        m = self.model
+        passive = set(self.object_cols.tolist())
+        b = body
+        while b > 0:
+            for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]):
+                d0 = m.jnt_dofadr[j]
+                if d0 in passive:
+                    return True
+            b = m.body_parentid[b]
+        return False
+
+    def supported(self, active: tuple[int, ...]) -> bool:
+        """The minimum-contact rule: may the object move in this stratum?"""
+        if len(self.object_cols) == 0:
+            return False
+        return (
+            int(np.sum(self.support[list(active)])) >= self.scene.min_contacts
+            if active
+            else (self.scene.min_contacts <= 0)
+        )
+
+    def cols_for(self, active: tuple[int, ...], *, object_free: bool | None = None) -> np.ndarray:
+        """Tangent columns free in a stratum: the object's only when the rule holds."""
+        free = self.supported(active) if object_free is None else object_free
+        return self.all_cols if free and len(self.object_cols) else self.robot_cols
+
+    # --------------------------------------------------------------- metric
+    def difference(self, q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
+        """Tangent vector (nv,) taking q1 to q2."""
+        return self.geo.difference(q1, q2)
+
+    def differences(self, Q: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Tangent vectors (N, nv) taking each row of Q (N, nq) to q, vectorised."""
+        N = Q.shape[0]
+        D = np.zeros((N, self.nv))
+        hs = self._q_of_dof >= 0
+        D[:, hs] = q[self._q_of_dof[hs]] - Q[:, self._q_of_dof[hs]]
+        for qa, da in self._ball:
+            D[:, da : da + 3] = _quat_log_batch(Q[:, qa : qa + 4], q[qa : qa + 4])
+        return D
+
+    def norm(self, dq: np.ndarray) -> float:
+        """Weighted length of a tangent vector over the planned coordinates."""
+        c = self.all_cols
+        return float(np.sqrt(np.sum(self.weights[c] * dq[c] ** 2)))
+
+    def length(self, dq: np.ndarray) -> float:
+        """Ambient (unweighted) length of a tangent vector over the planned coordinates."""
+        c = self.all_cols
+        return float(np.sqrt(np.sum(dq[c] ** 2)))
+
+    # ------------------------------------------------------------- sampling
+    def random_config(self, rng: np.random.Generator, base: np.ndarray) -> np.ndarray:
+        """base with every planned coordinate drawn uniformly within its limits.
+
+        Unlimited slide/hinge coordinates are drawn within +-pi of base; ball joints
+        uniformly over rotations.
+        """
+        q = base.copy()
+        for d in self.all_cols.tolist():
+            qa = self._q_of_dof[d]
+            if qa < 0:
+                continue
+            lo, hi = self.lower[qa], self.upper[qa]
+            if not np.isfinite(lo):
+                lo = base[qa] - math.pi
+            if not np.isfinite(hi):
+                hi = base[qa] + math.pi
+            q[qa] = rng.uniform(lo, hi)
+        for qa, da in self._ball:
+            if da in set(self.all_cols.tolist()):
+                u = rng.normal(size=4)
+                q[qa : qa + 4] = u / np.linalg.norm(u)
+        return q
+
+    def with_object_of(self, q: np.ndarray, source: np.ndarray) -> np.ndarray:
+        """q with the passive (object) coordinates copied from source."""
+        out = q.copy()
+        m = self.model
+        for j in range(m.njnt):
+            if m.jnt_dofadr[j] in set(self.object_cols.tolist()):
+                qa = m.jnt_qposadr[j]
+                w = 4 if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_BALL else 1
+                out[qa : qa + w] = source[qa : qa + w]
+        return out
+
+    def project(
+        self,
+        q: np.ndarray,
+        active: tuple[int, ...],
+        *,
+        object_free: bool,
+        max_iter: int = 40,
+    ) -> Projection:
+        """Project an ambient configuration onto a sampled stratum (targets, not paths)."""
+        cols = self.all_cols if object_free else self.robot_cols
+        return self.proj.project(q, active, (), cols, step_cap=0.5, max_iter=max_iter)
+
+    def state_at(self, q: np.ndarray) -> State:
+        """The state of a configuration with its active set evaluated (no anchors)."""
+        phi = self.proj.evaluate(q)
+        active: set[int] = set()
+        self.proj.join(phi, active)
+        anchors = self.proj.record_anchors(active, ())
+        return State(q.copy(), tuple(sorted(active)), anchors)
+
+    def gaps(self, q: np.ndarray) -> np.ndarray:
+        """Every pair's phi at q, a copy."""
+        return self.proj.evaluate(q)
+
+    def in_collision(self, q: np.ndarray) -> list[tuple[int, float]]:
+        """Pairs that penetrate (contact pairs) or touch (apart pairs) at q, with their phi."""
+        phi = self.proj.evaluate(q)
+        bad = []
+        for i, p in enumerate(self.pairs):
+            if (p.contact and phi[i] < -self.contact_tol) or (not p.contact and phi[i] <= 0):
+                bad.append((i, float(phi[i])))
+        return bad
+
+    # ---------------------------------------------------------------- moves
+    def make(self, state: State, pair: int) -> Segment:
+        """Close the gap of `pair` while holding the current contacts, object held still.
+
+        A capped, recorded projection onto A + {pair}; the result is labelled by the
+        set reached, so several contacts may be made at once.
+        """
+        cols = self.robot_cols
+        active = tuple(sorted(set(state.active) | {pair}))
+        pr = self.proj.project(
+            state.q, active, state.anchors, cols, step_cap=self.cfg.step, max_iter=40, record=True
+        )
+        if not pr.converged:
+            return Segment((), "projection")
+        wps = self._relabel_path(pr.path[:-1], state, "make")
+        final = Waypoint(State(pr.q, pr.active, pr.anchors), "make")
+        return Segment(wps + (final,), "contact")
+
+    def _relabel_path(
+        self, path: tuple[np.ndarray, ...], state: State, move: str
+    ) -> tuple[Waypoint, ...]:
+        """Waypoints for intermediate iterates, each labelled by its own active set."""
+        out = []
+        for q in path:
+            s = self.state_at(q)
+            anchors = tuple(a for a in state.anchors if a.pair in s.active)
+            out.append(Waypoint(State(q, s.active, anchors), move))
+        return tuple(out)
+
+    def break_contact(self, state: State, pair: int) -> Segment:
+        """Open the gap of `pair` while holding the other contacts, object held still."""
+        cfg = self.cfg
+        rest = tuple(i for i in state.active if i != pair)
+        anchors = tuple(a for a in state.anchors if a.pair != pair)
+        cols = self.robot_cols
+        winv = 1.0 / self.weights[cols]
+        q = state.q.copy()
+        phi = self.proj.evaluate(q)
+        goal_gap = 3.0 * self.contact_tol
+        wps: list[Waypoint] = []
+        for _ in range(20):
+            g = self.geo.gradient(pair)[cols]
+            rows = stack_rows(self.geo, rest, anchors, cols, self.offset)
+            P = tangent_projector(rows.J, winv)
+            if P is None:
+                return Segment(tuple(wps), "licq")
+            d = P @ (winv * g)  # steepest ascent of phi_pair within the remaining stratum
+            rate = float(g @ d)
+            if rate <= 1e-12:
+                return Segment(tuple(wps), "stuck")
+            need = max(goal_gap - phi[pair], 0.0) + 0.5 * self.contact_tol
+            d *= need / rate
+            nrm = float(np.sqrt(np.sum(d * d / winv)))
+            if nrm > cfg.step:
+                d *= cfg.step / nrm
+            dq = np.zeros(self.nv)
+            dq[cols] = d
+            q1 = self.geo.integrate(q, dq)
+            pr = self.proj.project(
+                q1, rest, anchors, cols, step_cap=cfg.step, max_iter=10, release=pair
+            )
+            if not pr.converged:
+                return Segment(tuple(wps), "projection")
+            q = pr.q
+            phi = self.proj.evaluate(q)
+            act = set(pr.active)
+            if phi[pair] > self.contact_tol:
+                act.discard(pair)
+            else:
+                act.add(pair)
+            anchors_now = tuple(a for a in pr.anchors if a.pair in act) + tuple(
+                a for a in state.anchors if a.pair == pair and pair in act
+            )
+            wps.append(Waypoint(State(q.copy(), tuple(sorted(act)), anchors_now), "break"))
+            if pair not in act and phi[pair] >= goal_gap:
+                return Segment(tuple(wps), "broken")
+        return Segment(tuple(wps), "stuck")
+
+    def within(
+        self,
+        state: State,
+        target: np.ndarray,
+        *,
+        max_steps: int,
+        object_free: bool | None = None,
+        drive_object: bool = False,
+    ) -> Segment:
+        """Trace a discrete geodesic in the current stratum toward `target`.
+
+        Each step moves along the W-orthogonal projection of the direction to the target
+        onto ker J_A, is projected back onto the stratum, and is checked: inactive gaps
+        (a contact that closes ends the segment, relabelled), the contact cone, the joint
+        limits and progress. The object's coordinates are free only when the
+        minimum-contact rule holds.
+
+        Args:
+            state: where the segment starts.
+            target: (nq,) configuration to move toward.
+            max_steps: step cap.
+            object_free: hold the object still even where the rule would let it move
+                (False), or follow the rule (None).
+            drive_object: steer by the object's coordinates alone; the robot moves only
+                as the held contacts require (a push).
+        """
+        cfg = self.cfg
+        active, anchors = state.active, state.anchors
+        cols = self.cols_for(
+            active,
+            object_free=None if object_free is None else (object_free and self.supported(active)),
+        )
+        steer = np.ones(len(cols))
+        if drive_object:
+            steer[np.isin(cols, self.robot_cols)] = 0.0
+        object_free = len(cols) > len(self.robot_cols)
+        winv = 1.0 / self.weights[cols]
+        move = "within" if active else "free"
+        q = state.q.copy()
+        phi = self.proj.evaluate(q)
+        wps: list[Waypoint] = []
+        dist = self._steer_dist(q, target, drive_object)
+        for _ in range(max_steps):
+            if self.goal.reached(q, active) and (
+                wps or not self.goal.reached(state.q, state.active)
+            ):
+                return Segment(tuple(wps), "goal")
+            delta = self.difference(q, target)[cols] * steer
+            rows = stack_rows(self.geo, active, anchors, cols, self.offset)
+            P = tangent_projector(rows.J, winv)
+            if P is None:
+                return Segment(tuple(wps), "licq")
+            cone = self._cone_data(active) if object_free else None
+            if drive_object and cone:
+                delta = self._steer_into_cones(cone, delta, cols)
+            d = P @ delta
+            nrm = float(np.sqrt(np.sum(d * d / winv)))
+            if nrm < 1e-3 * cfg.step:
+                return Segment(tuple(wps), "reached" if dist < cfg.step else "stuck")
+            if nrm > cfg.step:
+                d *= cfg.step / nrm
+            dq = np.zeros(self.nv)
+            dq[cols] = d
+            q1, phi1, reason = self.proj.advance(q, phi, dq, set(active))
+            if reason:
+                return Segment(tuple(wps), reason)
+            pr = self.proj.project(
+                q1, active, anchors, cols, step_cap=cfg.step, max_iter=10, phi0=phi1
+            )
+            if not pr.converged:
+                return Segment(tuple(wps), "projection")
+            if not self.proj.within_limits(pr.q):
+                return Segment(tuple(wps), "limit")
+            step = self.difference(q, pr.q)
+            if cone is not None and not self._cone_ok(cone, step):
+                return Segment(tuple(wps), "cone")
+            new_dist = self._steer_dist(pr.q, target, drive_object)
+            if new_dist > dist - 0.05 * cfg.step and pr.active == active:
+                return Segment(tuple(wps), "stuck")
+            q, dist = pr.q, new_dist
+            phi = self.proj.evaluate(q)
+            ev = "make" if len(pr.active) > len(active) else move
+            wps.append(Waypoint(State(q.copy(), pr.active, pr.anchors), ev))
+            if pr.active != active:
+                return Segment(tuple(wps), "contact")
+        return Segment(tuple(wps), "steps")
+
+    def push_alignment(self, q: np.ndarray, active: tuple[int, ...], desired: np.ndarray) -> float:
+        """How well contacts at q can push the object along `desired` (nv,).
+
+        For each active object contact: the cosine between the desired velocity of the
+        contact point on the object and the inward normal, minus the cosine of the cone's
+        half-angle. The minimum over contacts is returned: positive means every contact's
+        cone admits the motion.
+        """
+        self.proj.evaluate(q)
+        obj = np.zeros(self.nv)
+        obj[self.object_cols] = desired[self.object_cols]
+        worst = np.inf
+        for _i, J, n_in, cosa, _Jc in self._cone_data(active):
+            v = J @ obj
+            vn = float(np.linalg.norm(v))
+            if vn < 1e-12:
+                return -1.0
+            worst = min(worst, float(v @ n_in) / vn - cosa)
+        return float(worst) if np.isfinite(worst) else -1.0
+
+    def _steer_dist(self, q: np.ndarray, target: np.ndarray, drive_object: bool) -> float:
+        d = self.difference(q, target)
+        if drive_object:
+            c = self.object_cols
+            return float(np.sqrt(np.sum(self.weights[c] * d[c] ** 2)))
+        return self.norm(d)
+
+    # ------------------------------------------------------------------ cone
+    def _cone_data(
+        self, active: tuple[int, ...]
+    ) -> list[tuple[int, np.ndarray, np.ndarray, float]]:
+        """Per active object contact: object body, J of its contact point (3, nv), normal, cos."""
+        out = []
+        geo = self.geo
+        for i in active:
+            side = self.object_side[i]
+            if side == 0:
+                continue
+            p1, p2, n = geo.witness(i)
+            if side == 2:
+                body, p_o, n_in = int(geo.body2[i]), p2, n  # normal from robot (1) into object (2)
+            else:
+                body, p_o, n_in = int(geo.body1[i]), p1, -n
+            J = geo.point_jacobian(body, p_o)
+            com = geo.data.xpos[body].copy()
+            Jc = geo.point_jacobian(body, com)
+            out.append((i, J, n_in, self.cone_cos[i], Jc))
+        return out
+
+    def _steer_into_cones(self, cone: list, delta: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """The object motion nearest `delta` whose contact points move inside their cones.
+
+        A contact whose contact-point velocity leaves its cone gets that velocity replaced
+        by its projection onto the cone (a few degrees inside); the object motion is then
+        corrected by the least W-norm change that produces those velocities. Contacts
+        already inside are left alone.
+        """
+        oc = np.isin(cols, self.object_cols)
+        d_obj = np.zeros(self.nv)
+        d_obj[cols[oc]] = delta[oc]
+        rows, rhs = [], []
+        for _i, J, n_in, cosa, _Jc in cone:
+            v = J @ d_obj
+            vn = float(np.linalg.norm(v))
+            if vn < 1e-12:
+                continue
+            a = float(v @ n_in)
+            if a >= (cosa + 0.02) * vn:
+                continue
+            t = v - a * n_in
+            tn = float(np.linalg.norm(t))
+            alpha = max(math.acos(min(1.0, cosa + 0.02)), 0.0)
+            if tn < 1e-12:
+                continue
+            axis = math.cos(alpha) * n_in + math.sin(alpha) * t / tn
+            length = a * math.cos(alpha) + tn * math.sin(alpha)
+            if length <= 0.0:
+                return delta  # a pull: nothing inside the cone is near it
+            rows.append(J[:, self.object_cols])
+            rhs.append(length * axis - v)
+        if not rows:
+            return delta
+        A = np.vstack(rows)  # (3m, k) contact-point velocities from object motion
+        b = np.concatenate(rhs)
+        winv = 1.0 / self.weights[self.object_cols]
+        AW = A * winv
+        corr = AW.T @ np.linalg.lstsq(AW @ A.T, b, rcond=1e-10)[0]
+        out = delta.copy()
+        out[oc] += corr
+        return out
+
+    def _cone_ok(self, cone: list, step: np.ndarray) -> bool:
+        """Push, never pull, and never turn the object about the contact point."""
+        obj = np.zeros(self.nv)
+        obj[self.object_cols] = step[self.object_cols]
+        if float(np.max(np.abs(obj))) < 1e-10:
+            return True  # the object stays: the robot rearranges itself
+        for _i, J, n_in, cosa, Jc in cone:
+            v = J @ obj
+            vn = float(np.linalg.norm(v))
+            vc = float(np.linalg.norm(Jc @ obj))
+            if vn < 0.1 * vc or vn < 1e-9:
+                return False
+            if float(v @ n_in) < (cosa + 1e-3) * vn:
+                return False
+        return True
+
+
+def _quat_log_batch(Q: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Rotation vectors (N, 3) of conj(Q_k) * q in Q_k's local frame (MuJoCo's convention)."""
+    w1, v1 = Q[:, 0], Q[:, 1:]
+    w2, v2 = q[0], q[1:]
+    # r = conj(Q) * q
+    rw = w1 * w2 + v1 @ v2
+    rv = w1[:, None] * v2 - w2 * v1 - np.cross(v1, v2)
+    sign = np.where(rw < 0, -1.0, 1.0)
+    rw, rv = rw * sign, rv * sign[:, None]
+    s = np.linalg.norm(rv, axis=1)
+    ang = 2.0 * np.arctan2(s, rw)
+    scale = np.where(s > 1e-12, ang / np.maximum(s, 1e-12), 2.0)
+    return rv * scale[:, None]

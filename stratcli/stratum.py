@@ -1,0 +1,121 @@
+"""Strata: active sets, sticking anchors, the stacked h_A / J_A, LICQ and contact cones."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from stratcli.distance import Geometry
+
+__all__ = ["Anchor", "State", "Rows", "stack_rows", "tangent_projector", "licq_rank"]
+
+
+@dataclass(frozen=True)
+class Anchor:
+    """A sticking contact's recorded point: the same world point in both body frames [m]."""
+
+    pair: int
+    local1: np.ndarray  # (3,) in body1's frame
+    local2: np.ndarray  # (3,) in body2's frame
+
+
+@dataclass(frozen=True)
+class State:
+    """A point of the stratified space: configuration, active set and sticking anchors.
+
+    Two states with the same active set but different anchors lie on different leaves.
+    """
+
+    q: np.ndarray  # (nq,) a copy, never a view of MjData
+    active: tuple[int, ...]  # sorted pair indices
+    anchors: tuple[Anchor, ...] = field(default=())
+
+    def anchor_of(self, pair: int) -> Anchor | None:
+        """The anchor of a sticking pair held in this state, if any."""
+        for a in self.anchors:
+            if a.pair == pair:
+                return a
+        return None
+
+
+@dataclass
+class Rows:
+    """The stacked constraint of a stratum at one configuration, over chosen columns."""
+
+    h: np.ndarray  # (k,) residuals
+    J: np.ndarray  # (k, len(cols)) Jacobian
+
+
+def stack_rows(
+    geo: Geometry,
+    active: tuple[int, ...],
+    anchors: tuple[Anchor, ...],
+    cols: np.ndarray,
+    offset: float,
+) -> Rows:
+    """h_A and J_A at the geometry's current state.
+
+    A contact without an anchor gives one row phi_i - offset (holding the contact at a tiny
+    gap keeps its witness points apart and so its normal defined). A sticking contact with
+    an anchor gives three rows pinning its recorded points together instead: they imply
+    phi_i, so adding the phi row too would break LICQ.
+    """
+    pinned = {a.pair: a for a in anchors}
+    k = sum(3 if i in pinned else 1 for i in active)
+    h = np.empty(k)
+    J = np.empty((k, len(cols)))
+    r = 0
+    jac1 = np.zeros((3, geo.model.nv))
+    jac2 = np.zeros((3, geo.model.nv))
+    for i in active:
+        a = pinned.get(i)
+        if a is None:
+            h[r] = geo.phi[i] - offset
+            J[r] = geo.gradient(i)[cols]
+            r += 1
+        else:
+            b1, b2 = int(geo.body1[i]), int(geo.body2[i])
+            w1 = geo.to_world(b1, a.local1)
+            w2 = geo.to_world(b2, a.local2)
+            geo.point_jacobian(b1, w1, jac1)
+            geo.point_jacobian(b2, w2, jac2)
+            h[r : r + 3] = w1 - w2
+            J[r : r + 3] = (jac1 - jac2)[:, cols]
+            r += 3
+    if pinned:
+        # a pin row that no free coordinate can change (the normal to a planar task's
+        # plane) is constant: dropping it keeps J_A full rank
+        keep = (np.abs(J).max(axis=1) > 1e-12) | (np.abs(h) > 1e-9)
+        if not keep.all():
+            h, J = h[keep], J[keep]
+    return Rows(h, J)
+
+
+def licq_rank(J: np.ndarray, *, rtol: float = 1e-8) -> int:
+    """Numerical rank of J (SVD with a relative tolerance)."""
+    if J.size == 0:
+        return 0
+    s = np.linalg.svd(J, compute_uv=False)
+    return int(np.sum(s > rtol * max(1.0, s[0])))
+
+
+def tangent_projector(J: np.ndarray, winv: np.ndarray) -> np.ndarray | None:
+    """The W-orthogonal projector onto ker J, (c, c), or None when J is rank deficient.
+
+    P = I - W^-1 J^T (J W^-1 J^T)^-1 J. With a heavy weight on the object's coordinates
+    the correction that keeps a contact falls on the robot, which is what a passive
+    object wants.
+    """
+    c = J.shape[1]
+    if J.shape[0] == 0:
+        return np.eye(c)
+    JW = J * winv  # (k, c) = J W^-1
+    G = JW @ J.T  # (k, k)
+    try:
+        X = np.linalg.solve(G, J)  # (k, c) = G^-1 J
+    except np.linalg.LinAlgError:
+        return None
+    if not np.all(np.isfinite(X)):
+        return None
+    return np.eye(c) - JW.T @ X

@@ -1,0 +1,26 @@
+<!-- A planar pusher (a disc on two slide joints) and a passive block (x, y, yaw) with one
+     obstacle between the block's start and its goal. Seen from above; no gravity is needed
+     because the planner is kinematic. -->
+<mujoco model="planar_push">
+  <option gravity="0 0 0"/>
+  <worldbody>
+    <light pos="0.2 0.1 2" dir="0 0 -1"/>
+    <geom name="ground" type="plane" size="1 1 0.01" pos="0 0 0" contype="0" conaffinity="0"
+          rgba="0.9 0.9 0.9 1"/>
+    <body name="obstacle" pos="0.2 -0.06 0.03">
+      <geom name="obstacle" type="box" size="0.02 0.12 0.03" rgba="0.7 0.3 0.3 1"/>
+    </body>
+    <body name="pusher" pos="0 0 0.03">
+      <joint name="pusher_x" type="slide" axis="1 0 0" range="-0.4 0.7"/>
+      <joint name="pusher_y" type="slide" axis="0 1 0" range="-0.4 0.5"/>
+      <geom name="pusher" type="sphere" size="0.015" rgba="0.2 0.4 0.8 1"/>
+    </body>
+    <body name="block" pos="0 0 0.03">
+      <joint name="block_x" type="slide" axis="1 0 0" range="-0.4 0.7"/>
+      <joint name="block_y" type="slide" axis="0 1 0" range="-0.4 0.5"/>
+      <joint name="block_yaw" type="hinge" axis="0 0 1" range="-6.3 6.3"/>
+      <geom name="block" type="box" size="0.05 0.025 0.025" rgba="0.9 0.7 0.2 1"/>
+    </body>
+  </worldbody>
+  <compiler angle="radian" autolimits="true"/>
+</mujoco>

@@ -1,0 +1,31 @@
+# A disc pusher moves a passive block (x, y, yaw) around an obstacle to a pose turned by 90
+# degrees: one face is not enough, so the plan must break contact and push again.
+name: planar_push
+description: Planar disc pushes a block around an obstacle and turns it by 90 degrees.
+model:
+  mjcf: planar_push.xml
+passive: [block_x, block_y, block_yaw]
+pairs:
+  - name: push
+    body1: pusher
+    body2: block
+    kind: contact
+    cone_deg: 45
+    support: true
+  - {body1: pusher, body2: obstacle, kind: apart}
+  - {body1: block, body2: obstacle, kind: apart}
+min_contacts: 1
+start:
+  qpos: {pusher_x: -0.15, pusher_y: 0.1, block_x: 0.0, block_y: 0.0, block_yaw: 0.0}
+goal:
+  se2:
+    joints: [block_x, block_y, block_yaw]
+    x: 0.36
+    y: 0.0
+    yaw_deg: 90
+    pos_tol: 0.02
+    yaw_tol_deg: 10
+planner:
+  step: 0.01
+  time_limit: 20.0
+seed: 0
