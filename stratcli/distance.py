@@ -74,6 +74,7 @@ class Geometry:
         self.phi = np.full(self.npairs, np.inf)  # (npairs,) per body pair
         self.queried = np.zeros(ngp, dtype=bool)
         self._last_normal = np.tile(np.array([0.0, 0.0, 1.0]), (self.npairs, 1))
+        self._normal_ok = np.zeros(self.npairs, dtype=bool)
         nv = model.nv
         self._jac1 = np.zeros((3, nv))
         self._jac2 = np.zeros((3, nv))
@@ -122,7 +123,7 @@ class Geometry:
         normal of that pair is kept.
         """
         k = self.argmin(i)
-        if not self.queried[k]:
+        if not self.queried[k] or self.phi_gp[k] >= self.cutoff:
             # a pair beyond the cut-off has no witness points; query it now
             self.phi_gp[k] = mujoco.mj_geomDistance(
                 self.model, self.data, self._g1_list[k], self._g2_list[k], np.inf, self.fromto[k]
@@ -135,9 +136,29 @@ class Geometry:
         if nrm > 1e-9:
             n = diff / nrm if self.phi_gp[k] >= 0 else -diff / nrm
             self._last_normal[i] = n
-        else:
+            self._normal_ok[i] = True
+        elif self._normal_ok[i]:
             n = self._last_normal[i].copy()
+        else:
+            n = self._touch_normal(k)
+            self._last_normal[i] = n
         return p1.copy(), p2.copy(), n
+
+    def _touch_normal(self, k: int, h: float = 1e-6) -> np.ndarray:
+        """Normal at an exact touch with no earlier normal: minus the gradient of the
+        distance with respect to translating geom 1, by central differences."""
+        m, d = self.model, self.data
+        g1, g2 = self._g1_list[k], self._g2_list[k]
+        saved = d.geom_xpos[g1].copy()
+        grad = np.zeros(3)
+        for ax in range(3):
+            for sgn in (1.0, -1.0):
+                d.geom_xpos[g1] = saved
+                d.geom_xpos[g1, ax] += sgn * h
+                grad[ax] += sgn * mujoco.mj_geomDistance(m, d, g1, g2, np.inf, None)
+        d.geom_xpos[g1] = saved
+        nrm = float(np.linalg.norm(grad))
+        return -grad / nrm if nrm > 0 else np.array([0.0, 0.0, 1.0])
 
     def point_jacobian(
         self, body: int, point: np.ndarray, out: np.ndarray | None = None

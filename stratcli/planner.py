@@ -252,7 +252,7 @@ class Planner:
             seg = s.within(self.states[j], q_contact, max_steps=cfg.extend_steps, object_free=False)
             self._record("approach", seg)
             if not seg.waypoints:
-                return
+                break
             j = self._add_segment(j, seg)
             if self._solved_node >= 0 or seg.end != "contact":
                 break

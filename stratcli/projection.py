@@ -9,7 +9,7 @@ import numpy as np
 
 from stratcli.distance import Geometry
 from stratcli.scene import PairSpec
-from stratcli.stratum import Anchor, stack_rows
+from stratcli.stratum import Anchor, licq_rank, stack_rows
 
 __all__ = ["Projection", "Projector"]
 
@@ -205,6 +205,10 @@ class Projector:
                 return Projection(q, True, it, residual, tuple(sorted(A)), anchors, tuple(path))
             if it == max_iter:
                 break
+            if it == 0 and (
+                rows.J.shape[0] > len(cols) or licq_rank(rows.J * np.sqrt(winv)) < rows.J.shape[0]
+            ):
+                return self._fail(q, it, residual, A, anchors, "licq")
             JW = rows.J * winv  # (k, c)
             try:
                 y = np.linalg.solve(JW @ rows.J.T, rows.h)

@@ -110,6 +110,8 @@ def tangent_projector(J: np.ndarray, winv: np.ndarray) -> np.ndarray | None:
     c = J.shape[1]
     if J.shape[0] == 0:
         return np.eye(c)
+    if J.shape[0] > c or licq_rank(J * np.sqrt(winv)) < J.shape[0]:
+        return None
     JW = J * winv  # (k, c) = J W^-1
     G = JW @ J.T  # (k, k)
     try:

@@ -18,7 +18,7 @@
     <body name="block" pos="0 0 0.03">
       <joint name="block_x" type="slide" axis="1 0 0" range="-0.4 0.7"/>
       <joint name="block_y" type="slide" axis="0 1 0" range="-0.4 0.5"/>
-      <joint name="block_yaw" type="hinge" axis="0 0 1" range="-6.3 6.3"/>
+      <joint name="block_yaw" type="hinge" axis="0 0 1"/>
       <geom name="block" type="box" size="0.05 0.025 0.025" rgba="0.9 0.7 0.2 1"/>
     </body>
   </worldbody>

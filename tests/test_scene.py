@@ -533,7 +533,7 @@ def test_inspect_mjcf() -> None:
         ("block", "world"),
     ]
     yaw = info.joints[4]
-    assert (yaw.name, yaw.type, yaw.range) == ("block_yaw", "hinge", (-6.3, 6.3))
+    assert (yaw.name, yaw.type, yaw.range) == ("block_yaw", "hinge", None)  # unlimited
     ground = info.geoms[0]
     assert (ground.name, ground.body, ground.type, ground.collision) == (
         "ground",
