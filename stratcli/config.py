@@ -29,6 +29,9 @@ class PlannerConfig(BaseModel):
         10.0, gt=0, description="weight of passive coordinates in the nearest-node metric"
     )
     cutoff: float = Field(0.1, gt=0, description="distance queries beyond this gap are skipped [m]")
+    candidate_spread: float = Field(
+        0.3, gt=0, description="spread of contact candidates around a node's robot pose [m or rad]"
+    )
     contact_candidates: int = Field(
         6, gt=0, description="contact placements tried when touching the object anew"
     )

@@ -162,11 +162,8 @@ class Planner:
         pool = s.support_pairs if len(s.support_pairs) else s.contact_pairs
         kmax = max(1, s.scene.min_contacts)
         k = int(rng.integers(0, min(kmax, len(pool)) + 1)) if len(pool) else 0
+        # the target's configuration only steers: it is not projected onto its stratum
         active = tuple(sorted(rng.choice(pool, size=k, replace=False).tolist())) if k else ()
-        if active:
-            pr = s.project(q, active, object_free=s.supported(active))
-            if pr.converged:
-                return pr.q, pr.active
         return q, active
 
     # ------------------------------------------------------------ extension
@@ -227,11 +224,20 @@ class Planner:
         if not free_support:
             return
         best: tuple[float, np.ndarray, tuple[int, ...]] | None = None
-        for _ in range(cfg.contact_candidates):
-            q = s.with_object_of(s.random_config(rng, node.q), node.q)
-            pick = rng.choice(free_support, size=min(need, len(free_support)), replace=False)
-            active = tuple(sorted(set(node.active) | set(pick.tolist())))
-            pr = s.project(q, active, object_free=False)
+        for c in range(cfg.contact_candidates):
+            # half the candidates start near the node's own robot configuration, half anywhere
+            if c % 2 == 0:
+                q = s.perturb(rng, node.q, cfg.candidate_spread)
+            else:
+                q = s.with_object_of(s.random_config(rng, node.q), node.q)
+            phi = s.gaps(q)
+            ranked = sorted(free_support, key=lambda p: phi[p])
+            if rng.random() < 0.5:
+                pick = ranked[:need]
+            else:
+                pick = list(rng.choice(free_support, size=min(need, len(free_support)), replace=False))
+            active = tuple(sorted(set(node.active) | {int(p) for p in pick}))
+            pr = s.project(q, active, object_free=False, max_iter=20)
             if not pr.converged or not s.supported(pr.active):
                 continue
             score = s.push_alignment(pr.q, pr.active, desired)

@@ -195,6 +195,15 @@ class StratifiedSpace:
                 q[qa : qa + 4] = u / np.linalg.norm(u)
         return q
 
+    def perturb(self, rng: np.random.Generator, q: np.ndarray, spread: float) -> np.ndarray:
+        """q with its robot coordinates moved by Gaussian noise of `spread`, within limits."""
+        out = q.copy()
+        for d in self.robot_cols.tolist():
+            qa = self._q_of_dof[d]
+            if qa >= 0:
+                out[qa] += rng.normal(0.0, spread)
+        return self.proj.clip(out)
+
     def with_object_of(self, q: np.ndarray, source: np.ndarray) -> np.ndarray:
         """q with the passive (object) coordinates copied from source."""
         out = q.copy()
