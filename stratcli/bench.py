@@ -9,13 +9,18 @@ import statistics
 import subprocess
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 
 from stratcli import __version__
-from stratcli.fileio import append_line_atomic
+from stratcli.errors import StratError
+from stratcli.fileio import append_line_atomic, check_writable
 
-__all__ = ["TrialSpec", "run_trial", "run_bench", "read_trials", "machine", "THREAD_VARS"]
+__all__ = [
+    "TrialSpec", "run_trial", "run_bench", "check_bench", "read_trials", "trials_path",
+    "summarize", "machine", "THREAD_VARS",
+]  # fmt: skip
 
 THREAD_VARS = (
     "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
@@ -145,6 +150,35 @@ def read_trials(path: Path) -> list[dict[str, object]]:
     return out
 
 
+def check_bench(tasks: Iterable[tuple[str, str]], out_dir: Path) -> None:
+    """Refuse, before any trial runs, tasks that share a name or results that cannot be written.
+
+    Results are kept by task name (<out_dir>/<name>/), so two task files with one name
+    would mix their trials and overwrite each other's plans.
+
+    Args:
+        tasks: (task name, task YAML path) pairs.
+        out_dir: results root.
+
+    Raises:
+        StratError: naming both files of a shared name, or the path that cannot be written.
+    """
+    seen: dict[str, str] = {}
+    for name, path in tasks:
+        if name in seen:
+            if Path(seen[name]).resolve() == Path(path).resolve():
+                raise StratError(f"the task file {path} is given twice")
+            raise StratError(
+                f"the task files {seen[name]} and {path} both have `name: {name}`; results "
+                f"are kept by name ({out_dir / name}), so give each task its own name"
+            )
+        seen[name] = path
+    check_writable(out_dir, folder=True, what="results folder")
+    for name in seen:
+        check_writable(trials_path(out_dir, name), what="trials file")
+        check_writable(out_dir / name / "plans", folder=True, what="plans folder")
+
+
 def run_bench(
     tasks: Iterable[tuple[str, str]],
     *,
@@ -158,6 +192,10 @@ def run_bench(
 ) -> dict[str, list[dict[str, object]]]:
     """Run `trials` seeds of each (task name, task path) and append each record at once.
 
+    A worker that dies (killed, out of memory) breaks its whole pool; the trials that were
+    running beside it are run again, one at a time, so that only the trial whose own
+    worker dies is recorded as failed.
+
     Args:
         tasks: (task name, task YAML path) pairs.
         trials: seeds per task: seed_base .. seed_base + trials - 1.
@@ -167,7 +205,12 @@ def run_bench(
         time_limit: per-trial planning limit [s] (default: each task's own).
         resume: run only the seeds missing from each task's trials.jsonl.
         on_result: called with (task name, record) as each trial finishes.
+
+    Raises:
+        StratError: see `check_bench`; nothing has run then.
     """
+    tasks = list(tasks)
+    check_bench(tasks, out_dir)
     todo: list[tuple[str, TrialSpec]] = []
     done: dict[str, list[dict[str, object]]] = {}
     for name, path in tasks:
@@ -179,51 +222,80 @@ def run_bench(
         for s in range(seed_base, seed_base + trials):
             if s not in have:
                 todo.append((name, TrialSpec(str(path), s, str(out_dir), time_limit)))
+
+    def record(item: tuple[str, TrialSpec], rec: dict[str, object]) -> None:
+        name = item[0]
+        append_line_atomic(trials_path(out_dir, name), json.dumps(rec))
+        done[name].append(rec)
+        if on_result:
+            on_result(name, rec)
+
     pending = list(todo)
     while pending:
-        pending = _run_pool(pending, workers, out_dir, done, on_result)
+        lost, pending = _run_pool(pending, max(1, workers), record)
+        if len(lost) == 1:  # it was alone: its own worker died
+            ((item, exc),) = lost
+            record(item, _died(item, exc))
+        else:  # any of them may have been the one: each runs again, alone
+            for item, _ in lost:
+                record(item, _run_alone(item))
     return done
 
 
-def _failed(name: str, spec: TrialSpec, reason: str) -> dict[str, object]:
+_Item = tuple[str, TrialSpec]
+_Record = Callable[[_Item, dict[str, object]], None]
+
+
+def _died(item: _Item, exc: BaseException) -> dict[str, object]:
+    name, spec = item
     return {
         "task": name, "seed": spec.seed, "solved": False, "status": "failed", "time_s": None,
-        "reason": reason, "machine": machine(), "version": __version__, "commit": _git_commit(),
+        "reason": f"worker died: {type(exc).__name__}: {exc}", "machine": machine(),
+        "version": __version__, "commit": _git_commit(),
     }  # fmt: skip
 
 
 def _run_pool(
-    pending: list[tuple[str, TrialSpec]],
-    workers: int,
-    out_dir: Path,
-    done: dict[str, list[dict[str, object]]],
-    on_result: Callable[[str, dict[str, object]], None] | None,
-) -> list[tuple[str, TrialSpec]]:
-    """Run trials in one pool; return those left when a killed worker broke the pool."""
-    workers = max(1, workers)
+    pending: list[_Item], workers: int, record: _Record
+) -> tuple[list[tuple[_Item, BaseException]], list[_Item]]:
+    """Run trials in one pool until they are done or a dead worker breaks it.
+
+    Returns:
+        The trials the broken pool held (with its error) and those it had not started;
+        both empty when every trial finished.
+    """
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures: dict[Future[dict[str, object]], tuple[str, TrialSpec]] = {}
+        futures: dict[Future[dict[str, object]], _Item] = {}
         while pending or futures:
             while pending and len(futures) < workers:
                 item = pending.pop(0)
                 futures[pool.submit(run_trial, item[1])] = item
             finished, _ = wait(list(futures), return_when=FIRST_COMPLETED)
-            broken = False
+            if any(isinstance(f.exception(), BrokenProcessPool) for f in finished):
+                # the pool fails every future it holds at once: those that finished first
+                # are kept, the rest cannot tell whose worker died
+                wait(list(futures))
+                lost = []
+                for fut, item in futures.items():
+                    exc = fut.exception()
+                    if exc is None:
+                        record(item, fut.result())
+                    else:
+                        lost.append((item, exc))
+                return lost, pending
             for fut in finished:
-                name, spec = futures.pop(fut)
-                try:
-                    rec = fut.result()
-                except Exception as exc:  # noqa: BLE001 - a killed worker is a failed trial
-                    rec = _failed(name, spec, f"worker died: {type(exc).__name__}: {exc}")
-                    broken = True
-                append_line_atomic(trials_path(out_dir, name), json.dumps(rec))
-                done[name].append(rec)
-                if on_result:
-                    on_result(name, rec)
-            if broken:
-                # the pool cannot be used again: the trials it still held are run anew
-                return list(futures.values()) + pending
-    return []
+                item = futures.pop(fut)
+                exc = fut.exception()
+                record(item, fut.result() if exc is None else _died(item, exc))
+    return [], []
+
+
+def _run_alone(item: _Item) -> dict[str, object]:
+    """Run one trial in a pool of its own: if its worker dies, it was this trial's."""
+    with ProcessPoolExecutor(max_workers=1) as pool:
+        fut = pool.submit(run_trial, item[1])
+        exc = fut.exception()
+        return fut.result() if exc is None else _died(item, exc)
 
 
 def summarize(records: list[dict[str, object]]) -> dict[str, object]:

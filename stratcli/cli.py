@@ -6,10 +6,11 @@ import os
 import statistics
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, NoReturn
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from stratcli.errors import StratError
@@ -23,14 +24,29 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # help texts are plain text: "robot[/entry]" and "[s]" are not rich markup
+    rich_markup_mode=None,
 )
 console = Console()
 err = Console(stderr=True)
 
 
-def _fail(exc: Exception) -> None:
-    err.print(f"[bold red]error:[/] {exc}", highlight=False)
+def _fail(exc: Exception) -> NoReturn:
+    err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False)
     raise typer.Exit(2)
+
+
+def _require(
+    option: str, value: float | None, *, least: float, strict: bool = False, unit: str = ""
+) -> None:
+    """Refuse an option value below `least` (or equal to it, when `strict`) before any work.
+
+    Click's own range check prints a usage block; this prints one `error:` line (exit 2).
+    """
+    if value is None or value > least or (value == least and not strict):
+        return
+    bound = f"greater than {least:g}{unit}" if strict else f"at least {least:g}{unit}"
+    _fail(StratError(f"{option} must be {bound}, found {value:g}{unit}"))
 
 
 @app.command()
@@ -51,6 +67,8 @@ def plan(
     """
     from stratcli.solve import plan_task
 
+    _require("--seed", seed, least=0)
+    _require("--time-limit", time_limit, least=0, strict=True, unit=" s")
     try:
         outcome = plan_task(task, seed=seed, out=out, time_limit=time_limit)
     except StratError as exc:
@@ -113,7 +131,7 @@ def check(
         return
     console.print(f"[bold red]{report.violation_count} violation(s)[/] in {plan_file}:")
     for v in report.violations:
-        console.print(f"  - {v}", highlight=False)
+        console.print(f"  - {escape(str(v))}", highlight=False)
     raise typer.Exit(1)
 
 
@@ -134,7 +152,7 @@ def tasks(
             sc = load_scene(f)
         except StratError as exc:
             bad += 1
-            t.add_row(f.name, "", "", "", "", f"[red]{exc}[/]")
+            t.add_row(f.name, "", "", "", "", f"[red]{escape(str(exc))}[/]")
             continue
         n = sc.model.nv - len(sc.locked_dofs)
         goal = []
@@ -175,7 +193,7 @@ def inspect(
     except StratError as exc:
         _fail(exc)
         return
-    console.print(f"[bold]{info.source}[/]: nq={info.nq} nv={info.nv}")
+    console.print(f"[bold]{escape(str(info.source))}[/]: nq={info.nq} nv={info.nv}")
     jt = Table("joint", "type", "range", title="joints")
     for j in info.joints:
         jt.add_row(
@@ -219,16 +237,26 @@ def bench(
         TimeRemainingColumn,
     )
 
-    from stratcli.bench import run_bench
+    from stratcli.bench import check_bench, run_bench
     from stratcli.scene import load_scene
 
+    _require("--trials", trials, least=1)
+    _require("--workers", workers, least=0)
+    _require("--time-limit", time_limit, least=0, strict=True, unit=" s")
+    _require("--seed-base", seed_base, least=0)
     files = task_files or sorted(Path("tasks").glob("*.yaml"))
+    if not files:
+        _fail(StratError("no task files given, and none (*.yaml) in tasks/"))
     named = []
     for f in files:
         try:
             named.append((load_scene(f).name, str(f)))
         except StratError as exc:
             _fail(exc)
+    try:
+        check_bench(named, out)
+    except StratError as exc:
+        _fail(exc)
     n_workers = workers or os.cpu_count() or 1
     state: dict[str, dict[str, list[float] | int]] = {
         n: {"times": [], "solved": 0, "done": 0} for n, _ in named
@@ -257,16 +285,21 @@ def bench(
                 info=f"solved {s['solved']}/{s['done']}  median {med * 1e3:.0f} ms",
             )
 
-        results = run_bench(
-            named,
-            trials=trials,
-            workers=n_workers,
-            out_dir=out,
-            seed_base=seed_base,
-            time_limit=time_limit,
-            resume=resume,
-            on_result=on_result,
-        )
+        try:
+            results = run_bench(
+                named,
+                trials=trials,
+                workers=n_workers,
+                out_dir=out,
+                seed_base=seed_base,
+                time_limit=time_limit,
+                resume=resume,
+                on_result=on_result,
+            )
+        except (StratError, OSError) as exc:
+            progress.stop()
+            _fail(exc)
+            return
     from stratcli.bench import read_trials, summarize, trials_path
 
     t = Table("task", "solved", "median time", "quickest", "makes / breaks")
@@ -278,10 +311,22 @@ def bench(
             f"{sm['solved']}/{sm['trials']}",
             "-" if med is None else f"{float(med) * 1e3:.0f} ms",  # type: ignore[arg-type]
             "-" if mn is None else f"{float(mn) * 1e3:.0f} ms",  # type: ignore[arg-type]
-            f"{sm['median_makes']} / {sm['median_breaks']}",
+            _makes_breaks(sm["median_makes"], sm["median_breaks"]),
         )
     console.print(t)
     del results
+
+
+def _makes_breaks(makes: object, breaks: object) -> str:
+    """Median makes / breaks of the solved trials: "2 / 0", "5.5 / 4", or "-" for none."""
+    if makes is None or breaks is None:
+        return "-"
+
+    def num(v: object) -> str:
+        x = float(v)  # type: ignore[arg-type]
+        return str(int(x)) if x.is_integer() else f"{x:g}"
+
+    return f"{num(makes)} / {num(breaks)}"
 
 
 def main() -> None:
@@ -289,7 +334,10 @@ def main() -> None:
     try:
         app()
     except StratError as exc:  # pragma: no cover - commands catch their own
-        err.print(f"[bold red]error:[/] {exc}")
+        err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False)
+        sys.exit(2)
+    except OSError as exc:  # pragma: no cover - a last resort: a file that cannot be written
+        err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False)
         sys.exit(2)
 
 

@@ -7,7 +7,9 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_write_text", "atomic_write_bytes", "append_line_atomic"]
+from stratcli.errors import StratError
+
+__all__ = ["atomic_write_text", "atomic_write_bytes", "append_line_atomic", "check_writable"]
 
 # mkstemp creates files with mode 0600; a written file should get the usual mode instead.
 # The umask can only be read by setting it, so read it once, at import.
@@ -83,6 +85,40 @@ def append_line_atomic(path: str | os.PathLike[str], line: str) -> None:
         os.fsync(fd)
     finally:
         os.close(fd)
+
+
+def check_writable(
+    path: str | os.PathLike[str], *, folder: bool = False, what: str = "file"
+) -> None:
+    """Refuse, before any work is done, a path that cannot be written or made a folder.
+
+    Nothing is created: the path must not be a folder (a file) or a file (a folder), and
+    the nearest part of it that exists must be a folder this process may write in, so that
+    the missing folders can be made.
+
+    Args:
+        path: The file to be written, or the folder to be made.
+        folder: `path` names a folder rather than a file.
+        what: What the path is, for the message ("plan file", "results folder").
+
+    Raises:
+        StratError: Naming the path and what stands in the way.
+    """
+    target = Path(path)
+    if os.path.lexists(target):
+        if folder and not target.is_dir():
+            raise StratError(f"the {what} {target} exists and is not a folder; name a folder")
+        if not folder and target.is_dir():
+            raise StratError(
+                f"the {what} {target} is a folder; name a file, e.g. {target / 'plan.json'}"
+            )
+    existing = target if folder else target.parent
+    while not os.path.lexists(existing) and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise StratError(f"cannot write the {what} {target}: {existing} is a file, not a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise StratError(f"cannot write the {what} {target}: no permission to write in {existing}")
 
 
 def _fsync_dir(directory: Path) -> None:

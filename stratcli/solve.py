@@ -6,7 +6,8 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from stratcli.errors import PlanningError
+from stratcli.errors import PlanningError, StratError
+from stratcli.fileio import check_writable
 from stratcli.plan import GoalRecord, PairRecord, Plan, Stats, relative_posix, save_plan
 from stratcli.plan import Waypoint as PlanWaypoint
 from stratcli.planner import Planner, PlanResult
@@ -36,8 +37,10 @@ def check_start(space: StratifiedSpace) -> None:
     """Refuse a start that penetrates, lies outside its limits, or violates LICQ.
 
     Raises:
-        PlanningError: naming the pair and depth, the joint, or the active set.
+        PlanningError: naming the task file and the pair and depth, the joint, or the
+            active set.
     """
+    file = space.scene.task_path
     q = space.start_q
     bad = space.in_collision(q)
     if bad:
@@ -45,9 +48,9 @@ def check_start(space: StratifiedSpace) -> None:
         p = space.pairs[i]
         what = "penetrates" if p.contact else "touches (it must stay apart)"
         raise PlanningError(
-            f"the start configuration {what}: pair '{p.name}' ({p.body1} / {p.body2}) has "
-            f"signed distance {phi:.4g} m; move `start.qpos` so that every pair is apart "
-            f"or within the contact tolerance {space.contact_tol:g} m."
+            f"{file}: the start configuration {what}: pair '{p.name}' ({p.body1} / "
+            f"{p.body2}) has signed distance {phi:.4g} m; move `start.qpos` so that every "
+            f"pair is apart or within the contact tolerance {space.contact_tol:g} m."
         )
     if not space.proj.within_limits(q):
         m = space.model
@@ -56,9 +59,10 @@ def check_start(space: StratifiedSpace) -> None:
             if m.jnt_limited[j] and not (
                 m.jnt_range[j][0] - 1e-9 <= q[adr] <= m.jnt_range[j][1] + 1e-9
             ):
+                lo, hi = m.jnt_range[j]
                 raise PlanningError(
-                    f"the start configuration is outside the limits of joint '{m.joint(j).name}': "
-                    f"{q[adr]:.4g} not in [{m.jnt_range[j][0]:.4g}, {m.jnt_range[j][1]:.4g}] "
+                    f"{file}: the start configuration is outside the limits of joint "
+                    f"'{m.joint(j).name}': {q[adr]:.4g} not in [{lo:.4g}, {hi:.4g}] "
                     "(`start.qpos`)."
                 )
     state = space.state_at(q)
@@ -68,8 +72,8 @@ def check_start(space: StratifiedSpace) -> None:
         if licq_rank(rows.J) < rows.J.shape[0]:
             names = ", ".join(space.pairs[i].name for i in state.active)
             raise PlanningError(
-                f"the start configuration's active set {{{names}}} violates LICQ: the "
-                f"gradients of its contacts are linearly dependent (rank "
+                f"{file}: the start configuration's active set {{{names}}} violates LICQ: "
+                f"the gradients of its contacts are linearly dependent (rank "
                 f"{licq_rank(rows.J)} < {rows.J.shape[0]} rows), so its stratum is not a "
                 "manifold there; move `start.qpos` off this degenerate contact."
             )
@@ -147,12 +151,33 @@ def plan_task(
         out: plan file path (default: results/<task>/plans/seed<NNNN>.json).
         time_limit: planning wall-time limit [s] (default: the task's planner.time_limit).
         write: write the plan and model files.
+
+    Raises:
+        StratError: the task is bad (TaskError, ModelError), its start is (PlanningError),
+            or the plan cannot be written where `out` says; all before planning.
     """
     scene = load_scene(task)
     seed = scene.seed if seed is None else seed
-    result = plan_scene(scene, seed=seed, time_limit=time_limit)
     path = default_plan_path(scene, seed) if out is None else Path(out)
+    if write:
+        _check_out(scene, path)
+    result = plan_scene(scene, seed=seed, time_limit=time_limit)
     plan = to_plan(scene, result, seed=seed, plan_path=path)
     if write:
-        save_plan(plan, path, scene.xml, scene.assets)
+        try:
+            save_plan(plan, path, scene.xml, scene.assets)
+        except OSError as exc:
+            raise StratError(f"cannot write the plan {path}: {exc}") from None
     return Outcome(result, plan, path if write else None)
+
+
+def _check_out(scene: Scene, path: Path) -> None:
+    """Refuse a plan path that cannot be written, so that planning is not wasted on it."""
+    model = path.parent / f"{scene.name}.xml"  # where to_plan puts the model: beside the plan
+    if path.name == model.name:
+        raise StratError(
+            f"the plan file {path} would overwrite its own model (written beside it as "
+            f"{model.name}); give the plan another name, e.g. {path.with_suffix('.json')}"
+        )
+    check_writable(path, what="plan file")
+    check_writable(model, what="model file")

@@ -14,7 +14,6 @@ import re
 import shutil
 import signal
 import statistics
-import sys
 import threading
 import time
 from pathlib import Path
@@ -124,9 +123,13 @@ def test_resume_runs_only_the_missing_seed(
 
     calls: list[dict[str, Any]] = []
     done = run_bench(
-        [("point2d", POINT2D)], trials=3, workers=2, out_dir=out, resume=True,
+        [("point2d", POINT2D)],
+        trials=3,
+        workers=2,
+        out_dir=out,
+        resume=True,
         on_result=lambda name, rec: calls.append(rec),
-    )  # fmt: skip
+    )
     assert [r["seed"] for r in calls] == [1]
     assert [r["seed"] for r in done["point2d"]] == [1]
     records = lines(path)
@@ -167,8 +170,10 @@ def test_a_failing_task_is_a_failed_trial_and_the_rest_go_on(tmp_path: Path) -> 
 
     done = run_bench(
         [("broken", str(tmp_path / "broken.yaml")), ("point2d", POINT2D)],
-        trials=2, workers=2, out_dir=out,
-    )  # fmt: skip
+        trials=2,
+        workers=2,
+        out_dir=out,
+    )
     failed = lines(trials_path(out, "broken"))
     assert sorted(r["seed"] for r in failed) == [0, 1]
     for rec in failed:
@@ -210,10 +215,14 @@ planner: {{time_limit: {limit}, max_nodes: 100000000}}
 
 def _far_model(folder: Path) -> None:
     """point2d.xml plus a box far outside the robot's joint range."""
-    xml = (TASKS / "point2d.xml").read_text().replace(
-        "</worldbody>",
-        '  <body name="far" pos="5 5 0"><geom name="far" type="box" size="0.1 0.1 0.1"/>'
-        "</body>\n  </worldbody>",
+    xml = (
+        (TASKS / "point2d.xml")
+        .read_text()
+        .replace(
+            "</worldbody>",
+            '  <body name="far" pos="5 5 0"><geom name="far" type="box" size="0.1 0.1 0.1"/>'
+            "</body>\n  </worldbody>",
+        )
     )
     (folder / "far.xml").write_text(xml)
 
@@ -344,15 +353,7 @@ def test_a_killed_worker_is_a_failed_trial_and_the_rest_complete(
 
 
 @_needs_fifo
-@pytest.mark.xfail(
-    strict=True,
-    reason="bench.py:214-222 (_run_pool): when one worker is killed every future of the "
-    "pool fails with BrokenProcessPool, and each in-flight trial is recorded as failed "
-    "'worker died', also those whose own worker was healthy",
-)
-def test_a_killed_worker_does_not_fail_the_trial_beside_it(
-    tmp_path: Path, slow_fifo: Path
-) -> None:
+def test_a_killed_worker_does_not_fail_the_trial_beside_it(tmp_path: Path, slow_fifo: Path) -> None:
     (tmp_path / "steady.yaml").write_text(_SLOW.format(name="steady", limit=1.5))
     # the slow trial is killed at most twice (a fix may run a broken pool's trials again)
     killer = FifoKiller(slow_fifo, _SLOW.format(name="slow", limit=1.0), kills=2)
@@ -361,8 +362,10 @@ def test_a_killed_worker_does_not_fail_the_trial_beside_it(
     try:
         run_bench(
             [("slow", str(slow_fifo)), ("steady", str(tmp_path / "steady.yaml"))],
-            trials=1, workers=2, out_dir=out,
-        )  # fmt: skip
+            trials=1,
+            workers=2,
+            out_dir=out,
+        )
     finally:
         killer.stop.set()
         killer.join(10)
@@ -407,11 +410,6 @@ def test_bench_command_rejects_a_broken_task_before_running(tmp_path: Path) -> N
     assert not (tmp_path / "r").exists()
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bench.py:219 (_run_pool, append_line_atomic): --out naming a regular file "
-    "raises NotADirectoryError in the main process (traceback) instead of exit 2",
-)
 def test_bench_command_out_is_a_file(tmp_path: Path) -> None:
     (tmp_path / "afile").write_text("")
     result = CliRunner(env=ENV).invoke(
@@ -421,10 +419,85 @@ def test_bench_command_out_is_a_file(tmp_path: Path) -> None:
     assert result.exit_code == 2, result.output
 
 
+def test_bench_command_two_tasks_with_one_name(tmp_path: Path) -> None:
+    shutil.copy(TASKS / "point2d.xml", tmp_path / "point2d.xml")
+    data = yaml.safe_load((TASKS / "point2d.yaml").read_text())
+    (tmp_path / "a.yaml").write_text(yaml.safe_dump(data))
+    data["start"]["qpos"]["y"] = 0.9  # another task, the same name
+    (tmp_path / "b.yaml").write_text(yaml.safe_dump(data))
+    result = CliRunner(env=ENV).invoke(
+        app,
+        ["bench", str(tmp_path / "a.yaml"), str(tmp_path / "b.yaml"), "--trials", "2",
+         "--workers", "1", "--out", str(tmp_path / "r")],
+    )  # fmt: skip
+    assert result.exception is None or isinstance(result.exception, SystemExit)
+    if result.exit_code != 2:  # either refused, or kept apart
+        assert result.exit_code == 0, result.output
+        assert "4/4" not in result.output, result.output
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "needle"),
+    [
+        ("--seed-base", "-1", "--seed-base must be at least 0"),
+        ("--time-limit", "0", "--time-limit must be greater than 0"),
+        ("--trials", "0", "--trials must be at least 1"),
+        ("--workers", "-2", "--workers must be at least 0"),
+    ],
+)
+def test_bench_command_rejects_an_option_out_of_range(
+    tmp_path: Path, option: str, value: str, needle: str
+) -> None:
+    args = ["bench", POINT2D, "--trials", "1", option, value, "--out", str(tmp_path / "r")]
+    result = CliRunner(env=ENV).invoke(app, args)  # the last --trials given is the one used
+    assert result.exit_code == 2, result.output
+    text = " ".join(result.output.split())
+    assert text.startswith("error:") and needle in text, text
+    assert not (tmp_path / "r").exists()
+
+
+def test_bench_command_refuses_two_tasks_with_one_name(tmp_path: Path) -> None:
+    shutil.copy(TASKS / "point2d.xml", tmp_path / "point2d.xml")
+    shutil.copy(POINT2D, tmp_path / "a.yaml")
+    shutil.copy(POINT2D, tmp_path / "b.yaml")
+    a, b = str(tmp_path / "a.yaml"), str(tmp_path / "b.yaml")
+    result = CliRunner(env=ENV).invoke(
+        app, ["bench", a, b, "--trials", "1", "--out", str(tmp_path / "r")]
+    )
+    assert result.exit_code == 2, result.output
+    text = " ".join(result.output.split())
+    assert a in text and b in text and "name: point2d" in text, text
+    assert not (tmp_path / "r").exists()
+
+
+def test_bench_command_out_under_a_file(tmp_path: Path) -> None:
+    (tmp_path / "afile").write_text("")
+    out = tmp_path / "afile" / "r"
+    result = CliRunner(env=ENV).invoke(app, ["bench", POINT2D, "--trials", "1", "--out", str(out)])
+    assert result.exit_code == 2, result.output
+    assert "is a file, not a folder" in " ".join(result.output.split())
+
+
+@pytest.mark.parametrize(
+    ("makes", "breaks", "text"),
+    [(2.0, 0.0, "2 / 0"), (5.5, 4, "5.5 / 4"), (None, None, "-")],
+)
+def test_bench_table_prints_makes_and_breaks(makes: Any, breaks: Any, text: str) -> None:
+    from stratcli.cli import _makes_breaks
+
+    assert _makes_breaks(makes, breaks) == text
+
+
 def _rec(seed: int, solved: bool, time_s: float | None, makes: int = 0) -> dict[str, Any]:
     status = "solved" if solved else ("failed" if time_s is None else "time_limit")
-    return {"seed": seed, "solved": solved, "status": status, "time_s": time_s,
-            "makes": makes, "breaks": makes // 2}  # fmt: skip
+    return {
+        "seed": seed,
+        "solved": solved,
+        "status": status,
+        "time_s": time_s,
+        "makes": makes,
+        "breaks": makes // 2,
+    }
 
 
 def test_summarize_counts_unsolved_times_in_the_median() -> None:
@@ -454,7 +527,3 @@ def test_read_trials_ignores_a_torn_last_line(tmp_path: Path) -> None:
     path.write_text('{"seed": 0, "solved": true}\n{"seed": 1, "sol')
     assert read_trials(path) == [{"seed": 0, "solved": True}]
     assert read_trials(tmp_path / "none.jsonl") == []
-
-
-if sys.platform == "win32":  # pragma: no cover
-    pytestmark = pytest.mark.skip(reason="the benchmark runs POSIX worker processes")

@@ -7,7 +7,6 @@ script in a subprocess to prove it starts and never prints a traceback.
 
 from __future__ import annotations
 
-import copy
 import json
 import os
 import re
@@ -95,10 +94,14 @@ def write_task(folder: Path, data: dict[str, Any] | str, name: str = "task") -> 
 
 def point2d_with_far_box(folder: Path) -> Path:
     """point2d.xml plus a box far outside the robot's joint range: a contact never made."""
-    xml = (TASKS / "point2d.xml").read_text().replace(
-        "</worldbody>",
-        '  <body name="far" pos="5 5 0"><geom name="far" type="box" size="0.1 0.1 0.1"/>'
-        "</body>\n  </worldbody>",
+    xml = (
+        (TASKS / "point2d.xml")
+        .read_text()
+        .replace(
+            "</worldbody>",
+            '  <body name="far" pos="5 5 0"><geom name="far" type="box" size="0.1 0.1 0.1"/>'
+            "</body>\n  </worldbody>",
+        )
     )
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "far.xml").write_text(xml)
@@ -109,7 +112,9 @@ def point2d_with_far_box(folder: Path) -> Path:
 def solved_plan(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A plan of point2d written by `strat plan`, to copy and tamper with."""
     out = tmp_path_factory.mktemp("solved") / "plan.json"
-    result = CliRunner(env=ENV).invoke(app, ["plan", str(TASKS / "point2d.yaml"), "--out", str(out)])
+    result = CliRunner(env=ENV).invoke(
+        app, ["plan", str(TASKS / "point2d.yaml"), "--out", str(out)]
+    )
     assert result.exit_code == 0, raw(result)
     return out
 
@@ -148,19 +153,9 @@ HELP = {
     "inspect": ["model", "franka_emika_panda/panda"],
     "bench": ["TASKS", "--trials", "--workers", "--time-limit", "--seed-base", "--out", "--resume"],
 }
-# `strat inspect --help` renders its argument's help as rich markup, where "robot[/entry]"
-# is a closing tag without an opening one: rich raises MarkupError.
-_INSPECT_HELP_CRASHES = pytest.mark.xfail(
-    strict=True,
-    reason="cli.py:166: the help 'robot[/entry]' is read as rich markup; "
-    "`strat inspect --help` dies with rich.errors.MarkupError",
-)
 
 
-@pytest.mark.parametrize(
-    "command",
-    [pytest.param(c, marks=_INSPECT_HELP_CRASHES) if c == "inspect" else c for c in HELP],
-)
+@pytest.mark.parametrize("command", list(HELP))
 def test_command_help_mentions_its_arguments(strat: Invoke, command: str) -> None:
     result = strat(command, "--help")
     no_traceback(result)
@@ -171,11 +166,6 @@ def test_command_help_mentions_its_arguments(strat: Invoke, command: str) -> Non
         assert word in text, f"{word!r} not in `strat {command} --help`: {text}"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="cli.py:44 and cli.py:202: the unit '[s]' in the --time-limit help is read as "
-    "rich markup (a style tag) and vanishes from `--help`",
-)
 @pytest.mark.parametrize("command", ["plan", "bench"])
 def test_time_limit_help_shows_its_unit(strat: Invoke, command: str) -> None:
     text = flat(strat(command, "--help"))
@@ -307,9 +297,7 @@ def test_check_plan_whose_model_was_deleted(
 ) -> None:
     plan = copy_plan(solved_plan, tmp_path)
     (tmp_path / "point2d.xml").unlink()
-    user_error(
-        strat("check", plan), str(plan), str(tmp_path / "point2d.xml"), "does not exist"
-    )
+    user_error(strat("check", plan), str(plan), str(tmp_path / "point2d.xml"), "does not exist")
 
 
 def test_check_plan_that_is_not_an_object(strat: Invoke, tmp_path: Path) -> None:
@@ -329,7 +317,9 @@ def test_check_plan_with_a_missing_key(strat: Invoke, solved_plan: Path, tmp_pat
 
 
 def test_check_missing_plan_file(strat: Invoke, tmp_path: Path) -> None:
-    user_error(strat("check", tmp_path / "nope.json"), str(tmp_path / "nope.json"), "does not exist")
+    user_error(
+        strat("check", tmp_path / "nope.json"), str(tmp_path / "nope.json"), "does not exist"
+    )
 
 
 # ---------------------------------------------------------------------------------------
@@ -403,8 +393,10 @@ BAD_TASKS = {
     "model_not_found": (_no_model, ["model.mjcf", "nosuch.xml"]),
     "mjcf_rejected": (_rejected, ["rejected.xml", "MuJoCo rejects", "bodyy"]),
     "mjcf_does_not_compile": (_uncompilable, ["MuJoCo cannot compile", "size 0 must be positive"]),
-    "unknown_body": (_unknown_body, ["pairs[1].body2", "no body 'wal'", "did you mean 'wall'?",
-                                     "'floor'", "'robot'"]),  # fmt: skip
+    "unknown_body": (
+        _unknown_body,
+        ["pairs[1].body2", "no body 'wal'", "did you mean 'wall'?", "'floor'", "'robot'"],
+    ),
     "passive_also_locked": (_passive_locked, ["passive[0]", "lock.x", "either passive or locked"]),
     "goal_not_passive": (_goal_not_passive, ["goal.joints.x", "not passive"]),
     "zero_contact_tol": (_zero_contact_tol, ["planner.contact_tol", "greater than 0", "found 0"]),
@@ -460,37 +452,23 @@ def test_plan_empty_task_file(strat: Invoke, tmp_path: Path) -> None:
     user_error(strat("plan", task), str(task), "empty")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="cli.py plan: --seed is not validated; a negative seed reaches "
-    "np.random.default_rng in planner.py:94 and a ValueError traceback escapes",
-)
 def test_plan_negative_seed_is_a_user_error(strat: Invoke, tmp_path: Path) -> None:
     out = tmp_path / "out" / "p.json"
     user_error(strat("plan", TASKS / "point2d.yaml", "--seed", -1, "--out", out), "seed")
     assert not out.parent.exists()
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="cli.py plan: --time-limit accepts 0 and negative values (the YAML's "
-    "planner.time_limit must be > 0); it plans nothing and exits 1 instead of 2",
-)
 @pytest.mark.parametrize("limit", ["0", "-1"])
 def test_plan_non_positive_time_limit_is_a_user_error(
     strat: Invoke, tmp_path: Path, limit: str
 ) -> None:
     out = tmp_path / "out" / "p.json"
-    user_error(strat("plan", TASKS / "point2d.yaml", "--time-limit", limit, "--out", out),
-               "time-limit")  # fmt: skip
+    user_error(
+        strat("plan", TASKS / "point2d.yaml", "--time-limit", limit, "--out", out), "time-limit"
+    )
     assert not out.parent.exists()
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="solve.py plan_task/plan.py save_plan: --out naming an existing directory "
-    "writes the model beside it, then os.replace raises IsADirectoryError (traceback)",
-)
 def test_plan_out_is_a_directory(strat: Invoke, tmp_path: Path) -> None:
     out = tmp_path / "plans"
     out.mkdir()
@@ -498,15 +476,42 @@ def test_plan_out_is_a_directory(strat: Invoke, tmp_path: Path) -> None:
     assert not (tmp_path / "point2d.xml").exists(), "a half-written plan: model without plan"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="solve.py plan_task/fileio.py atomic_write_bytes: --out under a regular file "
-    "raises FileExistsError from mkdir (traceback)",
-)
 def test_plan_out_under_a_file(strat: Invoke, tmp_path: Path) -> None:
     (tmp_path / "afile").write_text("")
-    user_error(strat("plan", TASKS / "point2d.yaml", "--out", tmp_path / "afile" / "p.json"),
-               "afile")  # fmt: skip
+    user_error(
+        strat("plan", TASKS / "point2d.yaml", "--out", tmp_path / "afile" / "p.json"), "afile"
+    )
+
+
+def test_plan_out_named_as_its_own_model(strat: Invoke, tmp_path: Path) -> None:
+    out = tmp_path / "out" / "point2d.xml"  # the model is written beside the plan as this
+    user_error(strat("plan", TASKS / "point2d.yaml", "--out", out), str(out), "own model")
+    assert not out.parent.exists()
+
+
+def test_plan_start_in_penetration_names_the_task_file(strat: Invoke, tmp_path: Path) -> None:
+    data = point2d()
+    _start_in_floor(data)
+    task = write_task(tmp_path, data)
+    text = user_error(strat("plan", task, "--out", tmp_path / "out" / "p.json"), "penetrates")
+    assert str(task.resolve()) in text
+
+
+def test_main_reports_an_os_error_without_a_traceback(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import stratcli.cli as cli
+
+    def app_that_cannot_write() -> None:
+        raise OSError(28, "No space left on device", "results/x/trials.jsonl")
+
+    monkeypatch.setattr(cli, "app", app_that_cannot_write)
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main()
+    assert exit_info.value.code == 2
+    err = " ".join(_ANSI.sub("", capsys.readouterr().err).split())
+    assert err.startswith("error:") and "No space left on device" in err, err
+    assert "results/x/trials.jsonl" in err
 
 
 # ---------------------------------------------------------------------------------------
@@ -554,7 +559,7 @@ def _rows(result: Result) -> dict[str, list[str]]:
     rows = {}
     for line in raw(result).splitlines():
         cells = [c.strip() for c in re.split(r"[│┃|]", line)]
-        cells = [c for c in cells[1:-1]] if len(cells) > 2 else []
+        cells = cells[1:-1] if len(cells) > 2 else []
         if cells and cells[0]:
             rows[cells[0]] = cells
     return rows
@@ -619,8 +624,13 @@ def test_inspect_mjcf(strat: Invoke) -> None:
     text = flat(result)
     assert "nq=5 nv=5" in text
     rows = _rows(result)
-    for joint, kind in [("pusher_x", "slide"), ("pusher_y", "slide"), ("block_x", "slide"),
-                        ("block_y", "slide"), ("block_yaw", "hinge")]:  # fmt: skip
+    for joint, kind in [
+        ("pusher_x", "slide"),
+        ("pusher_y", "slide"),
+        ("block_x", "slide"),
+        ("block_y", "slide"),
+        ("block_yaw", "hinge"),
+    ]:
         assert rows[joint][1] == kind
     assert rows["pusher_x"][2] == "[-0.4, 0.7]"
     assert rows["block_yaw"][2] == "-"
@@ -675,8 +685,13 @@ def test_console_script_plans_checks_and_reports_errors_without_traceback(
     def run(*args: object) -> subprocess.CompletedProcess[str]:
         return subprocess.run(
             [str(STRAT), *map(str, args)],
-            capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120, check=False,
-        )  # fmt: skip
+            capture_output=True,
+            text=True,
+            env=env,
+            cwd=tmp_path,
+            timeout=120,
+            check=False,
+        )
 
     out = tmp_path / "p.json"
     planned = run("plan", TASKS / "point2d.yaml", "--out", out)
@@ -692,7 +707,7 @@ def test_console_script_plans_checks_and_reports_errors_without_traceback(
     assert "Traceback" not in raw(broken)
     assert broken.stderr.startswith("error:") and str(out) in flat(broken)
 
-    bad = copy.deepcopy(point2d())
+    bad = point2d()
     bad["pairs"][0]["body2"] = "flor"
     task = write_task(tmp_path, bad)
     rejected = run("plan", task)
