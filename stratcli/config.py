@@ -24,6 +24,9 @@ class PlannerConfig(BaseModel):
     reach: float = Field(
         0.05, gt=0, description="a contact whose gap is below this may be made directly [m]"
     )
+    standoff: float = Field(
+        0.02, gt=0, description="gap of the pre-contact pose an approach aims at [m]"
+    )
     extend_steps: int = Field(30, gt=0, description="geodesic steps per extension at most")
     object_weight: float = Field(
         10.0, gt=0, description="weight of passive coordinates in the nearest-node metric"

@@ -211,7 +211,10 @@ class Planner:
             seg = s.break_contact(node, j)
             self._record("break", seg)
             if seg.waypoints:
-                self._add_segment(i, seg)
+                k = self._add_segment(i, seg)
+                # a push that cannot go on from here is a regrasp: touch again elsewhere
+                if self._solved_node < 0 and self._needs_object_motion(self.states[k], target):
+                    self._touch_and_push(k, target)
 
     def _touch_and_push(self, i: int, target: np.ndarray) -> None:
         """Touch the object where it lies, where the cone admits the motion asked, then push."""
@@ -235,7 +238,9 @@ class Planner:
             if rng.random() < 0.5:
                 pick = ranked[:need]
             else:
-                pick = list(rng.choice(free_support, size=min(need, len(free_support)), replace=False))
+                pick = list(
+                    rng.choice(free_support, size=min(need, len(free_support)), replace=False)
+                )
             active = tuple(sorted(set(node.active) | {int(p) for p in pick}))
             pr = s.project(q, active, object_free=False, max_iter=20)
             if not pr.converged or not s.supported(pr.active):
@@ -254,27 +259,45 @@ class Planner:
             k for k in leaf if not (s.supported(self.states[k].active) and self.states[k].anchors)
         ] or [i]
         j = self._nearest(q_contact, free)
-        for _ in range(3):
-            seg = s.within(self.states[j], q_contact, max_steps=cfg.extend_steps, object_free=False)
+        start = self.states[j]
+        new_pairs = tuple(p for p in contact_set if p not in start.active)
+        if not new_pairs:
+            # the node already holds the contact, sliding: slide to the place (object still)
+            seg = s.within(start, q_contact, max_steps=4 * cfg.extend_steps, object_free=False)
+            self._record("slide", seg)
+            if seg.waypoints:
+                j = self._add_segment(j, seg)
+        else:
+            # reach a pre-contact pose without touching the object anywhere, then make the
+            # contact along its normal: an accidental touch elsewhere would be a contact in
+            # the wrong place (for a sticking contact, a pin in the wrong place)
+            q_pre = s.standoff(q_contact, new_pairs, cfg.standoff)
+            seg = s.within(
+                start, q_pre, max_steps=4 * cfg.extend_steps, object_free=False, avoid=s.support
+            )
             self._record("approach", seg)
-            if not seg.waypoints:
-                break
-            j = self._add_segment(j, seg)
-            if self._solved_node >= 0 or seg.end != "contact":
-                break
-        state = self.states[j]
-        missing = [p for p in contact_set if p not in state.active]
-        if missing and not s.supported(state.active):
-            phi = s.gaps(state.q)
-            p = min(missing, key=lambda k: phi[k])
-            if phi[p] >= cfg.reach:
+            if seg.waypoints:
+                j = self._add_segment(j, seg)
+            if self._solved_node >= 0:
                 return
-            seg = s.make(state, p)
-            self._record("make", seg)
-            if not seg.waypoints:
-                return
-            j = self._add_segment(j, seg)
             state = self.states[j]
+            if s.norm(s.difference(state.q, q_pre)) > 2.0 * cfg.step:
+                return  # did not arrive: the tree keeps what it reached
+            for _ in range(len(new_pairs)):
+                missing = [p for p in contact_set if p not in state.active]
+                if not missing or s.supported(state.active):
+                    break
+                phi = s.gaps(state.q)
+                p = min(missing, key=lambda k: phi[k])
+                if phi[p] >= cfg.reach:
+                    return
+                seg = s.make(state, p)
+                self._record("make", seg)
+                if not seg.waypoints:
+                    return
+                j = self._add_segment(j, seg)
+                state = self.states[j]
+        state = self.states[j]
         if not s.supported(state.active) or self._solved_node >= 0:
             return
         seg = s.within(state, target, max_steps=cfg.extend_steps, drive_object=True)

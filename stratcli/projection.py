@@ -83,32 +83,42 @@ class Projector:
         return bool(np.all(q >= self.lower - 1e-9) and np.all(q <= self.upper + 1e-9))
 
     def advance(
-        self, q: np.ndarray, phi: np.ndarray, dq: np.ndarray, active: set[int]
+        self,
+        q: np.ndarray,
+        phi: np.ndarray,
+        dq: np.ndarray,
+        active: set[int],
+        *,
+        avoid: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, str]:
         """Move q by dq, shortening the step where an inactive pair would pass its surface.
 
         A contact pair that would cross zero is stopped near the held gap (it then joins
         the active set); an apart pair is stopped before it touches and the move fails.
 
+        Args:
+            avoid: (npairs,) bool, contact pairs treated as apart for this move (an
+                approach that must not touch the object anywhere but where it aims).
+
         Returns:
             (q_new, phi_new, reason) with reason "" on success, else "apart" or "penetration".
         """
         geo, tol = self.geo, self.contact_tol
+        apart = self.apart if avoid is None else self.apart | (avoid & ~self._mask(active))
+        contact = self.contact & ~apart
         scale = 1.0
         for _ in range(6):
             q_new = self.clip(geo.integrate(q, scale * dq))
             phi_new = self.evaluate(q_new)
-            inactive = np.ones(len(phi), dtype=bool)
-            if active:
-                inactive[list(active)] = False
-            hit_contact = inactive & self.contact & (phi_new < 0.0)
-            hit_apart = self.apart & (phi_new <= tol)
+            inactive = ~self._mask(active)
+            hit_contact = inactive & contact & (phi_new < 0.0)
+            hit_apart = apart & (phi_new <= tol)
             if not (hit_contact.any() or hit_apart.any()):
                 return q_new, phi_new, ""
             # secant estimate of where the first crossing pair reaches its safe gap
             t = 1.0
             for i in np.flatnonzero(hit_contact | hit_apart):
-                target = self.offset if self.contact[i] else 2.0 * tol
+                target = self.offset if contact[i] else 2.0 * tol
                 drop = phi[i] - phi_new[i]
                 if drop > 1e-12:
                     t = min(t, max(0.0, (phi[i] - target) / drop))
@@ -123,6 +133,12 @@ class Projector:
         if np.any(phi_new[hit_contact] < -0.5 * tol):
             return q, phi, "penetration"
         return q_new, phi_new, ""
+
+    def _mask(self, active: set[int] | Sequence[int]) -> np.ndarray:
+        m = np.zeros(len(self.contact), dtype=bool)
+        if active:
+            m[list(active)] = True
+        return m
 
     def join(self, phi: np.ndarray, active: set[int], release: int = -1) -> None:
         """Add every contact pair whose gap has closed to the active set (relabel).

@@ -21,6 +21,8 @@ from stratcli.stratum import State, stack_rows, tangent_projector
 
 __all__ = ["Segment", "Waypoint", "StratifiedSpace"]
 
+ConeRow = tuple[int, np.ndarray, np.ndarray, float, np.ndarray]
+
 
 @dataclass(frozen=True)
 class Waypoint:
@@ -195,6 +197,26 @@ class StratifiedSpace:
                 q[qa : qa + 4] = u / np.linalg.norm(u)
         return q
 
+    def standoff(self, q: np.ndarray, pairs: tuple[int, ...], gap: float) -> np.ndarray:
+        """q with the robot backed off so that each of `pairs` has about `gap` [m].
+
+        One linearised least W-norm step over the robot's columns: the pre-contact pose
+        an approach aims at before it makes the contact along the normal.
+        """
+        phi = self.proj.evaluate(q)
+        cols = self.robot_cols
+        winv = 1.0 / self.weights[cols]
+        J = np.array([self.geo.gradient(i)[cols] for i in pairs])  # (k, c)
+        h = gap - phi[list(pairs)]
+        JW = J * winv
+        try:
+            y = np.linalg.solve(JW @ J.T, h)
+        except np.linalg.LinAlgError:
+            return q.copy()
+        dq = np.zeros(self.nv)
+        dq[cols] = JW.T @ y
+        return self.proj.clip(self.geo.integrate(q, dq))
+
     def perturb(self, rng: np.random.Generator, q: np.ndarray, spread: float) -> np.ndarray:
         """q with its robot coordinates moved by Gaussian noise of `spread`, within limits."""
         out = q.copy()
@@ -334,6 +356,7 @@ class StratifiedSpace:
         max_steps: int,
         object_free: bool | None = None,
         drive_object: bool = False,
+        avoid: np.ndarray | None = None,
     ) -> Segment:
         """Trace a discrete geodesic in the current stratum toward `target`.
 
@@ -351,6 +374,8 @@ class StratifiedSpace:
                 (False), or follow the rule (None).
             drive_object: steer by the object's coordinates alone; the robot moves only
                 as the held contacts require (a push).
+            avoid: (npairs,) bool, contact pairs that must not close on this segment
+                (it stops short of them, ending "apart").
         """
         cfg = self.cfg
         active, anchors = state.active, state.anchors
@@ -389,7 +414,7 @@ class StratifiedSpace:
                 d *= cfg.step / nrm
             dq = np.zeros(self.nv)
             dq[cols] = d
-            q1, phi1, reason = self.proj.advance(q, phi, dq, set(active))
+            q1, phi1, reason = self.proj.advance(q, phi, dq, set(active), avoid=avoid)
             if reason:
                 return Segment(tuple(wps), reason)
             pr = self.proj.project(
@@ -441,10 +466,9 @@ class StratifiedSpace:
         return self.norm(d)
 
     # ------------------------------------------------------------------ cone
-    def _cone_data(
-        self, active: tuple[int, ...]
-    ) -> list[tuple[int, np.ndarray, np.ndarray, float]]:
-        """Per active object contact: object body, J of its contact point (3, nv), normal, cos."""
+    def _cone_data(self, active: tuple[int, ...]) -> list[ConeRow]:
+        """Per active object contact: (pair, J of its object contact point (3, nv), inward
+        normal (3,), cos of the cone half-angle, J of the object body's origin (3, nv))."""
         out = []
         geo = self.geo
         for i in active:
@@ -462,7 +486,9 @@ class StratifiedSpace:
             out.append((i, J, n_in, self.cone_cos[i], Jc))
         return out
 
-    def _steer_into_cones(self, cone: list, delta: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    def _steer_into_cones(
+        self, cone: list[ConeRow], delta: np.ndarray, cols: np.ndarray
+    ) -> np.ndarray:
         """The object motion nearest `delta` whose contact points move inside their cones.
 
         A contact whose contact-point velocity leaves its cone gets that velocity replaced
@@ -504,7 +530,7 @@ class StratifiedSpace:
         out[oc] += corr
         return out
 
-    def _cone_ok(self, cone: list, step: np.ndarray) -> bool:
+    def _cone_ok(self, cone: list[ConeRow], step: np.ndarray) -> bool:
         """Push, never pull, and never turn the object about the contact point."""
         obj = np.zeros(self.nv)
         obj[self.object_cols] = step[self.object_cols]
