@@ -29,7 +29,9 @@ class PlannerConfig(BaseModel):
     )
     extend_steps: int = Field(30, gt=0, description="geodesic steps per extension at most")
     object_weight: float = Field(
-        10.0, gt=0, description="weight of passive coordinates in the nearest-node metric"
+        1.0,
+        gt=0,
+        description="weight of passive coordinates in the metric (nodes, steps, projections)",
     )
     cutoff: float = Field(0.1, gt=0, description="distance queries beyond this gap are skipped [m]")
     candidate_spread: float = Field(

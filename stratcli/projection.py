@@ -217,6 +217,11 @@ class Projector:
             if not np.isfinite(residual):
                 return self._fail(q, it, residual, A, anchors, "nan")
             if residual < tol:
+                # a pinned contact holds its points together, not its gap: the bodies may
+                # still turn into each other about the pin, which no contact allows
+                for a in anchors:
+                    if not 0.0 <= phi[a.pair] <= self.contact_tol:
+                        return self._fail(q, it, residual, A, anchors, "pin gap")
                 anchors = self.record_anchors(A, anchors)
                 return Projection(q, True, it, residual, tuple(sorted(A)), anchors, tuple(path))
             if it == max_iter:

@@ -73,6 +73,8 @@ class StratifiedSpace:
         self.object_cols = np.array(sorted(passive), dtype=np.intp)
         self.all_cols = np.sort(np.concatenate([self.robot_cols, self.object_cols]))
         self.n = len(self.all_cols)
+        self._is_object_col = np.zeros(self.nv, dtype=bool)
+        self._is_object_col[self.object_cols] = True
         w = np.ones(self.nv)
         w[self.object_cols] = cfg.object_weight
         self.weights = w
@@ -385,7 +387,7 @@ class StratifiedSpace:
         )
         steer = np.ones(len(cols))
         if drive_object:
-            steer[np.isin(cols, self.robot_cols)] = 0.0
+            steer = self._is_object_col[cols].astype(float)
         object_free = len(cols) > len(self.robot_cols)
         winv = 1.0 / self.weights[cols]
         move = "within" if active else "free"
@@ -496,7 +498,7 @@ class StratifiedSpace:
         corrected by the least W-norm change that produces those velocities. Contacts
         already inside are left alone.
         """
-        oc = np.isin(cols, self.object_cols)
+        oc = self._is_object_col[cols]
         d_obj = np.zeros(self.nv)
         d_obj[cols[oc]] = delta[oc]
         rows, rhs = [], []

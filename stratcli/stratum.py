@@ -96,6 +96,8 @@ def licq_rank(J: np.ndarray, *, rtol: float = 1e-8) -> int:
     """Numerical rank of J (SVD with a relative tolerance)."""
     if J.size == 0:
         return 0
+    if J.shape[0] == 1:  # one row: full rank unless it vanishes (no SVD needed)
+        return int(float(np.max(np.abs(J))) > rtol)
     s = np.linalg.svd(J, compute_uv=False)
     return int(np.sum(s > rtol * max(1.0, s[0])))
 

@@ -1,5 +1,6 @@
-# A disc pusher moves a passive block (x, y, yaw) around an obstacle to a pose turned by 90
-# degrees: one face is not enough, so the plan must break contact and push again.
+# A disc pusher with a sticking (high-friction) tip moves a passive block (x, y, yaw)
+# around an obstacle to a pose turned by 90 degrees. The tip pins the point it touches, so
+# one contact is not enough: the plan must break contact and push again elsewhere.
 name: planar_push
 description: Planar disc pushes a block around an obstacle and turns it by 90 degrees.
 model:
@@ -10,6 +11,7 @@ pairs:
     body1: pusher
     body2: block
     kind: contact
+    stick: true
     cone_deg: 45
     support: true
   - {body1: pusher, body2: obstacle, kind: apart}
@@ -27,5 +29,5 @@ goal:
     yaw_tol_deg: 10
 planner:
   step: 0.01
-  time_limit: 20.0
+  time_limit: 60.0
 seed: 0

@@ -226,7 +226,8 @@ def test_within_stops_at_the_cone(pushing: tuple[StratifiedSpace, State]) -> Non
     """The moves honour the cone: a push advances the block, a pull or a turn stops at once."""
     space, st = pushing
     q = st.q
-    seg = space.within(st, q + [0.0, 0.0, 0.05, 0.0, 0.0], max_steps=5)
+    # a push steers by the block alone; the robot follows as the contact requires
+    seg = space.within(st, q + [0.0, 0.0, 0.05, 0.0, 0.0], max_steps=5, drive_object=True)
     assert len(seg.waypoints) == 5
     assert seg.last is not None and seg.last.q[2] > 0.01 and seg.last.active == (0,)
     for target in (q + [-0.03, 0.0, -0.05, 0.0, 0.0], q + [0.0, 0.0, 0.0, 0.0, 0.5]):
