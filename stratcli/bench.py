@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
 import platform
 import statistics
@@ -69,6 +70,14 @@ def _git_commit() -> str:
         return "unknown"
 
 
+def _spawn() -> multiprocessing.context.SpawnContext:
+    """Workers start fresh (spawn, not fork) with the thread caps already in their
+    environment, so BLAS and OpenMP read them when they load."""
+    for var in THREAD_VARS:
+        os.environ[var] = "1"
+    return multiprocessing.get_context("spawn")
+
+
 def _cap_threads() -> None:
     for var in THREAD_VARS:
         os.environ[var] = "1"
@@ -78,12 +87,6 @@ def _cap_threads() -> None:
         threadpool_limits(1)
     except ImportError:
         pass
-    if hasattr(os, "sched_setaffinity"):
-        try:
-            cpus = sorted(os.sched_getaffinity(0))
-            os.sched_setaffinity(0, {cpus[os.getpid() % len(cpus)]})
-        except OSError:
-            pass
 
 
 def run_trial(spec: TrialSpec) -> dict[str, object]:
@@ -264,7 +267,7 @@ def _run_pool(
         The trials the broken pool held (with its error) and those it had not started;
         both empty when every trial finished.
     """
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=_spawn()) as pool:
         futures: dict[Future[dict[str, object]], _Item] = {}
         while pending or futures:
             while pending and len(futures) < workers:
@@ -292,7 +295,7 @@ def _run_pool(
 
 def _run_alone(item: _Item) -> dict[str, object]:
     """Run one trial in a pool of its own: if its worker dies, it was this trial's."""
-    with ProcessPoolExecutor(max_workers=1) as pool:
+    with ProcessPoolExecutor(max_workers=1, mp_context=_spawn()) as pool:
         fut = pool.submit(run_trial, item[1])
         exc = fut.exception()
         return fut.result() if exc is None else _died(item, exc)

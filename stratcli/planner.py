@@ -103,6 +103,9 @@ class Planner:
         w[space.all_cols] = space.weights[space.all_cols]
         self.w = w
         self.stats = PlanStats()
+        npairs = len(space.pairs)
+        self.pair_tries = np.zeros(npairs)  # contact candidates tried per pair
+        self.pair_hits = np.zeros(npairs)  # ... and placed (projection converged)
         self._solved_node = -1
 
     # ------------------------------------------------------------------ tree
@@ -216,6 +219,17 @@ class Planner:
                 if self._solved_node < 0 and self._needs_object_motion(self.states[k], target):
                     self._touch_and_push(k, target)
 
+    def _pick_pairs(self, pool: list[int], k: int) -> list[int]:
+        """k distinct support pairs, each drawn by how often its contacts could be placed.
+
+        A pair whose candidate contacts keep failing (a hand that cannot reach a low block
+        without hitting the table) is tried less, never never: weights (hits+1)/(tries+2).
+        """
+        k = min(k, len(pool))
+        w = np.array([(self.pair_hits[p] + 1.0) / (self.pair_tries[p] + 2.0) for p in pool])
+        picks = self.rng.choice(len(pool), size=k, replace=False, p=w / w.sum())
+        return [int(pool[i]) for i in picks]
+
     def _touch_and_push(self, i: int, target: np.ndarray) -> None:
         """Touch the object where it lies, where the cone admits the motion asked, then push."""
         s, rng, cfg = self.space, self.rng, self.cfg
@@ -233,17 +247,14 @@ class Planner:
                 q = s.perturb(rng, node.q, cfg.candidate_spread)
             else:
                 q = s.with_object_of(s.random_config(rng, node.q), node.q)
-            phi = s.gaps(q)
-            ranked = sorted(free_support, key=lambda p: phi[p])
-            if rng.random() < 0.5:
-                pick = ranked[:need]
-            else:
-                pick = list(
-                    rng.choice(free_support, size=min(need, len(free_support)), replace=False)
-                )
-            active = tuple(sorted(set(node.active) | {int(p) for p in pick}))
+            pick = self._pick_pairs(free_support, need)
+            active = tuple(sorted(set(node.active) | set(pick)))
             pr = s.project(q, active, object_free=False, max_iter=20)
-            if not pr.converged or not s.supported(pr.active):
+            ok = pr.converged and s.supported(pr.active)
+            for p in pick:
+                self.pair_tries[p] += 1
+                self.pair_hits[p] += ok
+            if not ok:
                 continue
             score = s.push_alignment(pr.q, pr.active, desired)
             if best is None or score > best[0]:

@@ -30,4 +30,5 @@ goal:
 planner:
   step: 0.01
   time_limit: 60.0
+  max_nodes: 60000
 seed: 0
