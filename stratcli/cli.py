@@ -317,6 +317,78 @@ def bench(
     del results
 
 
+@app.command()
+def report(
+    results: Annotated[
+        Path, typer.Option(help="results folder of `strat bench` (<DIR>/<task>/trials.jsonl)")
+    ] = Path("results"),
+) -> None:
+    """Summarise benchmark trials as the paper's Table I, with its walk and time figures.
+
+    Writes <DIR>/table.md, table.csv and table.tex, and <DIR>/figures/walk_<task> (the
+    median plan drawn as a walk over strata) and times_<task> (planning-time ECDF) as PNG
+    and SVG. The paper's published figures are shown beside tasks named tblock and cube.
+    """
+    from stratcli.report import (
+        build_table,
+        cells,
+        columns,
+        machines,
+        write_figures,
+        write_tables,
+    )
+
+    try:
+        rows = build_table(results)
+        tables = write_tables(rows, results)
+        figures = write_figures(rows, results)
+    except (StratError, OSError) as exc:
+        _fail(exc)
+        return
+    t = Table(*columns(rows))
+    for row in cells(rows):
+        t.add_row(*(escape(c) for c in row))
+    console.print(t)
+    ms = machines(rows)
+    if len(ms) == 1:
+        console.print(f"machine: {escape(ms[0])}", highlight=False)
+    else:
+        for r in rows:
+            console.print(
+                f"machine of {escape(r.task)}: {escape('; '.join(r.machines) or '-')}",
+                highlight=False,
+            )
+    for note in figures.skipped:
+        console.print(f"[yellow]no figure[/] {escape(note)}", highlight=False)
+    console.print("wrote " + ", ".join(str(p) for p in tables + figures.written))
+
+
+@app.command()
+def walk(
+    plan_file: Annotated[
+        Path, typer.Argument(metavar="PLAN", help="plan JSON written by `strat plan`")
+    ],
+    out: Annotated[
+        Path | None, typer.Option(help="PNG to write (default <plan stem>_walk.png beside it)")
+    ] = None,
+) -> None:
+    """Draw a plan as a walk over strata: |A| against path length, makes and breaks marked."""
+    from stratcli.fileio import check_writable
+    from stratcli.report import plot_walk
+
+    name = f"{plan_file.stem}_walk.png"
+    target = out if out is not None else plan_file.with_name(name)
+    if target.is_dir():
+        _fail(StratError(f"--out {target} is a folder; name a PNG file, e.g. {target / name}"))
+    try:
+        check_writable(target, what="figure file")
+        written = plot_walk(plan_file, target)
+    except (StratError, OSError) as exc:
+        _fail(exc)
+        return
+    console.print("wrote " + ", ".join(str(p) for p in written))
+
+
 def _makes_breaks(makes: object, breaks: object) -> str:
     """Median makes / breaks of the solved trials: "2 / 0", "5.5 / 4", or "-" for none."""
     if makes is None or breaks is None:
