@@ -129,6 +129,9 @@ class Geometry:
                 self.model, self.data, self._g1_list[k], self._g2_list[k], np.inf, self.fromto[k]
             )
             self.queried[k] = True
+            # every geom pair of this body pair lies beyond the cut-off: the re-queried
+            # argmin (by lower bound) gives phi_i its value
+            self.phi[i] = self.phi_gp[k]
         p1 = self.fromto[k, :3]
         p2 = self.fromto[k, 3:]
         diff = p2 - p1

@@ -71,8 +71,8 @@ def stack_rows(
     for i in active:
         a = pinned.get(i)
         if a is None:
+            J[r] = geo.gradient(i)[cols]  # first: beyond the cut-off it refreshes phi_i
             h[r] = geo.phi[i] - offset
-            J[r] = geo.gradient(i)[cols]
             r += 1
         else:
             b1, b2 = int(geo.body1[i]), int(geo.body2[i])
