@@ -249,7 +249,14 @@ class Planner:
                 q = s.with_object_of(s.random_config(rng, node.q), node.q)
             pick = self._pick_pairs(free_support, need)
             active = tuple(sorted(set(node.active) | set(pick)))
-            pr = s.project(q, active, object_free=False, max_iter=20)
+            pr = None
+            if len(pick) == 1 and c % 2 == 0:
+                # a surface point whose normal admits the motion, the robot's point on it
+                pr = s.place_contact(rng, q, pick[0], desired)
+                if pr is not None and not set(active) <= set(pr.active):
+                    pr = None
+            if pr is None:
+                pr = s.project(q, active, object_free=False, max_iter=20)
             ok = pr.converged and s.supported(pr.active)
             for p in pick:
                 self.pair_tries[p] += 1

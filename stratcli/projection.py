@@ -179,6 +179,8 @@ class Projector:
         record: bool = False,
         phi0: np.ndarray | None = None,
         release: int = -1,
+        pin_gap: bool = True,
+        through: bool = False,
     ) -> Projection:
         """Project q0 onto the stratum of `active` over the tangent columns `cols`.
 
@@ -198,16 +200,21 @@ class Projector:
             record: keep the iterates.
             phi0: phi at q0 if already evaluated (the geometry must be at q0).
             release: a pair being broken: it does not rejoin the set while it opens.
+            pin_gap: require every pinned pair's gap in [0, contact_tol] at the end.
+            through: the iterates are no path (a target or a contact candidate): they may
+                pass through surfaces; only the end must be free of penetration, and it is
+                labelled there.
 
         Returns:
             A Projection labelled by the active set reached.
         """
         q = q0.copy()
         phi = self.evaluate(q) if phi0 is None else phi0
-        if np.any(self.apart & (phi <= self.contact_tol)):
+        if not through and np.any(self.apart & (phi <= self.contact_tol)):
             return self._fail(q, 0, np.inf, active, anchors, "apart")
         A = set(active)
-        self.join(phi, A, release)
+        if not through:
+            self.join(phi, A, release)
         path: list[np.ndarray] = []
         winv = self.winv[cols]
         residual = np.inf
@@ -216,10 +223,20 @@ class Projector:
             residual = float(np.max(np.abs(rows.h))) if len(rows.h) else 0.0
             if not np.isfinite(residual):
                 return self._fail(q, it, residual, A, anchors, "nan")
+            if residual < tol and through:
+                through = False  # the end: label it, and refuse it where it penetrates
+                if np.any(self.apart & (phi <= self.contact_tol)):
+                    return self._fail(q, it, residual, A, anchors, "apart")
+                if np.any(self.contact & (phi < -0.5 * self.contact_tol)):
+                    return self._fail(q, it, residual, A, anchors, "penetration")
+                before = set(A)
+                self.join(phi, A, release)
+                if A != before:
+                    continue  # contacts closed at the end: solve them too
             if residual < tol:
                 # a pinned contact holds its points together, not its gap: the bodies may
                 # still turn into each other about the pin, which no contact allows
-                for a in anchors:
+                for a in anchors if pin_gap else ():
                     if not 0.0 <= phi[a.pair] <= self.contact_tol:
                         return self._fail(q, it, residual, A, anchors, "pin gap")
                 anchors = self.record_anchors(A, anchors)
@@ -243,6 +260,10 @@ class Projector:
                 step *= step_cap / norm
             dq = np.zeros(self.geo.model.nv)
             dq[cols] = step
+            if through:
+                q = self.clip(self.geo.integrate(q, dq))
+                phi = self.evaluate(q)
+                continue
             q, phi, reason = self.advance(q, phi, dq, A)
             if reason:
                 return self._fail(q, it, residual, A, anchors, reason)

@@ -219,6 +219,79 @@ class StratifiedSpace:
         dq[cols] = JW.T @ y
         return self.proj.clip(self.geo.integrate(q, dq))
 
+    def place_contact(
+        self, rng: np.random.Generator, q: np.ndarray, pair: int, desired: np.ndarray
+    ) -> Projection | None:
+        """Put the robot's nearest point of `pair` on a sampled surface point of the object.
+
+        The surface point is drawn on a face of one of the object's box geoms, a face
+        being likelier the better its inward normal admits the contact-point velocity
+        that the object motion `desired` (nv,) asks; it is held just outside the face (at
+        the contact offset). The robot's point is pinned to it by a projection over the
+        robot's columns (inverse kinematics of a point). None when the pair's object side
+        has no box geom or the placement fails.
+        """
+        side = self.object_side[pair]
+        if side == 0:
+            return None
+        geo, m = self.geo, self.model
+        pspec = self.pairs[pair]
+        obj_geoms = pspec.geom_ids2 if side == 2 else pspec.geom_ids1
+        boxes = [g for g in obj_geoms if int(m.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_BOX)]
+        if not boxes:
+            return None
+        self.proj.evaluate(q)
+        p1, p2, _n = geo.witness(pair)
+        b_obj = int(geo.body2[pair] if side == 2 else geo.body1[pair])
+        b_rob = int(geo.body1[pair] if side == 2 else geo.body2[pair])
+        p_rob = p1 if side == 2 else p2
+        g = int(boxes[rng.integers(len(boxes))])
+        size = m.geom_size[g]
+        R = geo.data.geom_xmat[g].reshape(3, 3)
+        c = geo.data.geom_xpos[g]
+        obj = np.zeros(self.nv)
+        obj[self.object_cols] = desired[self.object_cols]
+        faces, weights = [], []
+        for ax in range(3):
+            for sgn in (1.0, -1.0):
+                n_out = sgn * R[:, ax]
+                centre = c + sgn * size[ax] * R[:, ax]
+                v = geo.point_jacobian(b_obj, centre) @ obj
+                vn = float(np.linalg.norm(v))
+                score = float(-n_out @ v) / vn if vn > 1e-12 else 0.0
+                faces.append((ax, sgn))
+                weights.append(max(score, 0.0) ** 2)
+        w = np.array(weights)
+        if w.sum() <= 0:
+            return None
+        ax, sgn = faces[int(rng.choice(len(faces), p=w / w.sum()))]
+        local = rng.uniform(-0.8, 0.8, size=3) * size
+        local[ax] = sgn * (size[ax] + self.offset)
+        target = c + R @ local
+        from stratcli.stratum import Anchor
+
+        l_rob = geo.to_local(b_rob, p_rob)
+        l_obj = geo.to_local(b_obj, target)
+        anchor = Anchor(pair, l_rob, l_obj) if side == 2 else Anchor(pair, l_obj, l_rob)
+        pr = self.proj.project(
+            q,
+            (pair,),
+            (anchor,),
+            self.robot_cols,
+            step_cap=0.5,
+            max_iter=30,
+            pin_gap=False,
+            through=True,
+        )
+        if not pr.converged:
+            return None
+        # the pinned point reached the surface point; now settle the contact itself (some
+        # other point of the robot body may be the nearest one there)
+        pr = self.proj.project(
+            pr.q, (pair,), (), self.robot_cols, step_cap=0.05, max_iter=15, through=True
+        )
+        return pr if pr.converged else None
+
     def perturb(self, rng: np.random.Generator, q: np.ndarray, spread: float) -> np.ndarray:
         """q with its robot coordinates moved by Gaussian noise of `spread`, within limits."""
         out = q.copy()
@@ -249,7 +322,7 @@ class StratifiedSpace:
     ) -> Projection:
         """Project an ambient configuration onto a sampled stratum (targets, not paths)."""
         cols = self.all_cols if object_free else self.robot_cols
-        return self.proj.project(q, active, (), cols, step_cap=0.5, max_iter=max_iter)
+        return self.proj.project(q, active, (), cols, step_cap=0.5, max_iter=max_iter, through=True)
 
     def state_at(self, q: np.ndarray) -> State:
         """The state of a configuration with its active set evaluated (no anchors)."""
@@ -391,6 +464,9 @@ class StratifiedSpace:
         object_free = len(cols) > len(self.robot_cols)
         winv = 1.0 / self.weights[cols]
         move = "within" if active else "free"
+        # a push keeps the object's motion as asked and lets the robot take up what the
+        # contacts require: the object's coordinates weigh far more in that projection
+        steer_winv = winv * np.where(self._is_object_col[cols], 1e-3, 1.0) if drive_object else winv
         q = state.q.copy()
         phi = self.proj.evaluate(q)
         wps: list[Waypoint] = []
@@ -402,7 +478,7 @@ class StratifiedSpace:
                 return Segment(tuple(wps), "goal")
             delta = self.difference(q, target)[cols] * steer
             rows = stack_rows(self.geo, active, anchors, cols, self.offset)
-            P = tangent_projector(rows.J, winv)
+            P = tangent_projector(rows.J, steer_winv)
             if P is None:
                 return Segment(tuple(wps), "licq")
             cone = self._cone_data(active) if object_free else None
