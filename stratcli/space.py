@@ -545,8 +545,9 @@ class StratifiedSpace:
 
     # ------------------------------------------------------------------ cone
     def _cone_data(self, active: tuple[int, ...]) -> list[ConeRow]:
-        """Per active object contact: (pair, J of its object contact point (3, nv), inward
-        normal (3,), cos of the cone half-angle, J of the object body's origin (3, nv))."""
+        """Per active object contact that can push: (pair, J of its object contact point
+        (3, nv), inward normal within the object's motions (3,), cos of the cone
+        half-angle, J of the object body's origin (3, nv))."""
         out = []
         geo = self.geo
         for i in active:
@@ -559,9 +560,17 @@ class StratifiedSpace:
             else:
                 body, p_o, n_in = int(geo.body1[i]), p1, -n
             J = geo.point_jacobian(body, p_o)
+            # only the part of the normal along which the object's coordinates can move
+            # the contact point pushes: a hand resting on the top of a planar block
+            # neither pushes nor pulls it, so that contact gets no cone
+            Jo = J[:, self.object_cols]  # (3, k)
+            n_eff = Jo @ np.linalg.lstsq(Jo, n_in, rcond=1e-9)[0]
+            ne = float(np.linalg.norm(n_eff))
+            if ne < 0.3:
+                continue
             com = geo.data.xpos[body].copy()
             Jc = geo.point_jacobian(body, com)
-            out.append((i, J, n_in, self.cone_cos[i], Jc))
+            out.append((i, J, n_eff / ne, self.cone_cos[i], Jc))
         return out
 
     def _steer_into_cones(
