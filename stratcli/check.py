@@ -440,7 +440,7 @@ class _Checker:
                     )
             for i, pair in enumerate(self.pairs):
                 if pair.rec.support and pair.rec.name in a0 and pair.rec.name in a1:
-                    self._check_cone(span, i, pair, e0, e1)
+                    self._check_cone(span, i, pair, e0, e1, q0)
         for pair in self.pairs:
             name = pair.rec.name
             if pair.rec.stick and name in a0 and name in a1:
@@ -451,7 +451,27 @@ class _Checker:
                         f"from {l0} to {l1}"
                     )
 
-    def _check_cone(self, span: str, i: int, pair: _Pair, e0: _Eval, e1: _Eval) -> None:
+    def _motion_range(self, q0: np.ndarray, body: int, local: np.ndarray) -> np.ndarray:
+        """(3, k) finite-difference velocities of a body point per passive dof at q0."""
+        m, d = self.m, self.d
+        cols = []
+        for dof in self.passive_dofs.tolist():
+            dq = np.zeros(m.nv)
+            dq[dof] = 1e-6
+            q = q0.copy()
+            mujoco.mj_integratePos(m, q, dq, 1.0)
+            d.qpos[:] = q
+            mujoco.mj_kinematics(m, d)
+            w = d.xpos[body] + d.xmat[body].reshape(3, 3) @ local
+            cols.append(w)
+        d.qpos[:] = q0
+        mujoco.mj_kinematics(m, d)
+        base = d.xpos[body] + d.xmat[body].reshape(3, 3) @ local
+        return (np.array(cols) - base).T / 1e-6
+
+    def _check_cone(
+        self, span: str, i: int, pair: _Pair, e0: _Eval, e1: _Eval, q0: np.ndarray
+    ) -> None:
         if pair.object_side == 0:
             return  # neither body moves with the passive coordinates
         p1, p2 = e0.fromto[i, :3], e0.fromto[i, 3:]
@@ -462,6 +482,13 @@ class _Checker:
         n = (1.0 if e0.phi[i] >= 0.0 else -1.0) * (p_obj - p_rob) / sep  # robot into object
         body = pair.body2 if pair.object_side == 2 else pair.body1
         local = e0.xmat[body].reshape(3, 3).T @ (p_obj - e0.xpos[body])
+        # only the part of the normal along which the object's coordinates can move the
+        # contact point pushes (a hand resting on top of a planar block has none)
+        Jo = self._motion_range(q0, body, local)
+        n_eff = Jo @ np.linalg.lstsq(Jo, n, rcond=1e-9)[0]
+        if float(np.linalg.norm(n_eff)) < 0.3:
+            return
+        n = n_eff / float(np.linalg.norm(n_eff))
         v = self._world(e1, body, local) - p_obj
         speed = float(np.linalg.norm(v))
         cos_a = math.cos(math.radians(pair.rec.cone_deg))
