@@ -111,14 +111,23 @@ class Projector:
             q_new = self.clip(geo.integrate(q, scale * dq))
             phi_new = self.evaluate(q_new)
             inactive = ~self._mask(active)
-            hit_contact = inactive & contact & (phi_new < 0.0)
+            # an inactive contact must not pass its surface; a held one (a make's Newton
+            # step overshooting on a curved or faceted body) must not sink past tolerance
+            hit_contact = contact & (
+                (inactive & (phi_new < 0.0)) | (~inactive & (phi_new < -0.5 * tol))
+            )
             hit_apart = apart & (phi_new <= tol)
             if not (hit_contact.any() or hit_apart.any()):
                 return q_new, phi_new, ""
             # secant estimate of where the first crossing pair reaches its safe gap
             t = 1.0
             for i in np.flatnonzero(hit_contact | hit_apart):
-                target = self.offset if contact[i] else 2.0 * tol
+                if not contact[i]:
+                    target = 2.0 * tol
+                elif inactive[i]:
+                    target = self.offset
+                else:
+                    target = -0.25 * tol
                 drop = phi[i] - phi_new[i]
                 if drop > 1e-12:
                     t = min(t, max(0.0, (phi[i] - target) / drop))

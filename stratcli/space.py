@@ -629,7 +629,9 @@ class StratifiedSpace:
             vc = float(np.linalg.norm(Jc @ obj))
             if vn < 0.1 * vc or vn < 1e-9:
                 return False
-            if float(v @ n_in) < (cosa + 1e-3) * vn:
+            # a margin inside the cone: the step is checked to first order, the plan is
+            # re-checked on the finite motion
+            if float(v @ n_in) < (cosa + 0.02) * vn:
                 return False
         return True
 

@@ -192,7 +192,8 @@ def test_cone_accepts_a_push_along_the_normal(pushing: tuple[StratifiedSpace, St
     cone = cone_at(space, st)
     assert space._cone_ok(cone, np.array([D, 0.0, D, 0.0, 0.0]))
     # and anything inside the 45 degree half-angle, rejected outside it
-    for deg, ok in ((0, True), (30, True), (44, True), (46, False), (80, False)):
+    # the planner keeps a margin inside the 45 degree cone (cos + 0.02, about 1.6 degrees)
+    for deg, ok in ((0, True), (30, True), (43, True), (44, False), (46, False), (80, False)):
         a = np.radians(deg)
         for s in (1.0, -1.0):
             step = np.array([0.0, 0.0, D * np.cos(a), s * D * np.sin(a), 0.0])
