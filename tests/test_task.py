@@ -365,3 +365,12 @@ def test_dotted_key() -> None:
     assert dotted_key(("goal", "se2", "pos_tol")) == "goal.se2.pos_tol"
     assert dotted_key(()) == "(top level)"
     assert dotted_key(("lock", "x", "[key]")) == "lock.x (key)"
+
+
+def test_docs_list_every_planner_setting_with_its_default() -> None:
+    """docs/task-format.md's planner table stays in step with PlannerConfig."""
+    from stratcli.config import PlannerConfig
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "task-format.md").read_text()
+    for name, field in PlannerConfig.model_fields.items():
+        assert f"| `{name}` | {field.default} |" in doc, name
