@@ -73,6 +73,14 @@ class StratifiedSpace:
         self.object_cols = np.array(sorted(passive), dtype=np.intp)
         self.all_cols = np.sort(np.concatenate([self.robot_cols, self.object_cols]))
         self.n = len(self.all_cols)
+        # qpos entries of the passive joints (a ball joint's four quaternion entries)
+        obj_dofs = set(self.object_cols.tolist())
+        object_q: list[int] = []
+        for j in range(m.njnt):
+            if int(m.jnt_dofadr[j]) in obj_dofs:
+                width = 4 if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_BALL) else 1
+                object_q.extend(range(int(m.jnt_qposadr[j]), int(m.jnt_qposadr[j]) + width))
+        self._object_q = np.array(object_q, dtype=np.intp)
         self._is_object_col = np.zeros(self.nv, dtype=bool)
         self._is_object_col[self.object_cols] = True
         w = np.ones(self.nv)
@@ -193,8 +201,9 @@ class StratifiedSpace:
             if not np.isfinite(hi):
                 hi = base[qa] + math.pi
             q[qa] = rng.uniform(lo, hi)
+        planned = set(self.all_cols.tolist())
         for qa, da in self._ball:
-            if da in set(self.all_cols.tolist()):
+            if da in planned:
                 u = rng.normal(size=4)
                 q[qa : qa + 4] = u / np.linalg.norm(u)
         return q
@@ -304,12 +313,7 @@ class StratifiedSpace:
     def with_object_of(self, q: np.ndarray, source: np.ndarray) -> np.ndarray:
         """q with the passive (object) coordinates copied from source."""
         out = q.copy()
-        m = self.model
-        for j in range(m.njnt):
-            if m.jnt_dofadr[j] in set(self.object_cols.tolist()):
-                qa = m.jnt_qposadr[j]
-                w = 4 if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_BALL else 1
-                out[qa : qa + w] = source[qa : qa + w]
+        out[self._object_q] = source[self._object_q]
         return out
 
     def project(

@@ -387,3 +387,28 @@ def test_projection_from_an_exact_touch(point2d: StratifiedSpace) -> None:
     pr = fresh.proj.project(q, (0,), (), fresh.all_cols, step_cap=0.02)
     assert pr.converged, pr.reason
     assert pr.active == (0, 1)
+
+
+def test_with_object_of_copies_a_ball_joints_whole_quaternion(tmp_path: Path) -> None:
+    """The object's coordinates of a ball joint are its four quaternion entries."""
+    xml = """
+    <mujoco>
+      <worldbody>
+        <body name="finger"><joint name="fx" type="slide" axis="1 0 0" range="-1 1"/>
+          <geom type="sphere" size="0.01"/></body>
+        <body name="cube" pos="0.2 0 0"><joint name="ball" type="ball"/>
+          <geom type="box" size="0.03 0.03 0.03"/></body>
+      </worldbody>
+    </mujoco>"""
+    (tmp_path / "m.xml").write_text(xml)
+    (tmp_path / "t.yaml").write_text(
+        "name: ballcopy\nmodel: {mjcf: m.xml}\npassive: [ball]\n"
+        "pairs: [{body1: finger, body2: cube, support: true}]\n"
+        "start: {qpos: {fx: 0.0}}\n"
+        "goal: {ball: {joint: ball, axis: [0, 0, 1], angle_deg: 90, tol_deg: 10}}\n"
+    )
+    space = StratifiedSpace(load_scene(tmp_path / "t.yaml"))
+    src = space.start_q.copy()
+    src[1:5] = [0.5, 0.5, 0.5, 0.5]
+    out = space.with_object_of(space.start_q, src)
+    assert np.allclose(out[1:5], [0.5, 0.5, 0.5, 0.5]) and out[0] == space.start_q[0]
