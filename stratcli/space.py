@@ -406,9 +406,11 @@ class StratifiedSpace:
                 d *= cfg.step / nrm
             dq = np.zeros(self.nv)
             dq[cols] = d
-            q1 = self.geo.integrate(q, dq)
+            q1, phi1, reason = self.proj.advance(q, phi, dq, set(rest))
+            if reason:
+                return Segment(tuple(wps), reason)
             pr = self.proj.project(
-                q1, rest, anchors, cols, step_cap=cfg.step, max_iter=10, release=pair
+                q1, rest, anchors, cols, step_cap=cfg.step, max_iter=10, release=pair, phi0=phi1
             )
             if not pr.converged:
                 return Segment(tuple(wps), "projection")
