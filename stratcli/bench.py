@@ -39,6 +39,10 @@ class TrialSpec:
     time_limit: float | None = None
 
 
+# the plan stats each trial record carries beside its time
+_RECORD_STATS = ("makes", "breaks", "nodes", "path_length", "strata_visited", "goal_distance")
+
+
 def machine() -> str:
     """A one-line description of this machine."""
     cpu = platform.processor() or platform.machine()
@@ -109,17 +113,12 @@ def run_trial(spec: TrialSpec) -> dict[str, object]:
         path = default_plan_path(scene, spec.seed, Path(spec.out_dir))
         plan = to_plan(scene, result, seed=spec.seed, plan_path=path)
         save_plan(plan, path, scene.xml, scene.assets)
-        st = result.stats
+        stats = plan.stats.to_dict()  # the plan's own stats, so the two never disagree
         record.update(
             solved=result.solved,
             status=result.status.value,
-            time_s=st.planning_time_s,
-            makes=st.makes,
-            breaks=st.breaks,
-            nodes=st.nodes,
-            path_length=st.path_length,
-            strata_visited=st.strata_visited,
-            goal_distance=st.goal_distance,
+            time_s=stats.pop("planning_time_s"),
+            **{k: stats[k] for k in _RECORD_STATS},
             plan=path.relative_to(spec.out_dir).as_posix()
             if path.is_relative_to(spec.out_dir)
             else str(path),
