@@ -188,18 +188,11 @@ class Planner:
             self._touch_and_push(i, target)
             return
         # 1. make the target's contact whose gap is smallest, if within reach
-        missing = [j for j in target_active if j not in node.active]
-        if missing:
-            phi = s.gaps(node.q)
-            j = min(missing, key=lambda p: phi[p])
-            if phi[j] < self.cfg.reach:
-                seg = s.make(node, j)
-                self._record("make", seg)
-                if seg.waypoints:
-                    i = self._add_segment(i, seg)
-                    node = self.states[i]
-                    if self._solved_node >= 0:
-                        return
+        k = self._make_nearest(i, target_active)
+        if k >= 0:
+            i, node = k, self.states[k]
+            if self._solved_node >= 0:
+                return
         # 2. move within the current stratum (a push, where the object may move)
         push = s.supported(node.active) and self._moves_object(node, target)
         seg = s.within(node, target, max_steps=self.cfg.extend_steps, drive_object=push)
@@ -218,6 +211,25 @@ class Planner:
                 # a push that cannot go on from here is a regrasp: touch again elsewhere
                 if self._solved_node < 0 and self._needs_object_motion(self.states[k], target):
                     self._touch_and_push(k, target)
+
+    def _make_nearest(self, i: int, wanted: tuple[int, ...]) -> int:
+        """Make the contact of `wanted` not yet held at node i whose gap is smallest.
+
+        Returns the new node, or -1 when every wanted contact is held, the nearest is
+        beyond reach, or the make fails.
+        """
+        s = self.space
+        node = self.states[i]
+        missing = [p for p in wanted if p not in node.active]
+        if not missing:
+            return -1
+        phi = s.gaps(node.q)
+        p = min(missing, key=lambda k: phi[k])
+        if phi[p] >= self.cfg.reach:
+            return -1
+        seg = s.make(node, p)
+        self._record("make", seg)
+        return self._add_segment(i, seg) if seg.waypoints else -1
 
     def _pick_pairs(self, pool: list[int], k: int) -> list[int]:
         """k distinct support pairs, each drawn by how often its contacts could be placed.
@@ -302,18 +314,11 @@ class Planner:
             if s.norm(s.difference(state.q, q_pre)) > 2.0 * cfg.step:
                 return  # did not arrive: the tree keeps what it reached
             for _ in range(len(new_pairs)):
-                missing = [p for p in contact_set if p not in state.active]
-                if not missing or s.supported(state.active):
+                if s.supported(state.active) or all(p in state.active for p in contact_set):
                     break
-                phi = s.gaps(state.q)
-                p = min(missing, key=lambda k: phi[k])
-                if phi[p] >= cfg.reach:
+                j = self._make_nearest(j, contact_set)
+                if j < 0:
                     return
-                seg = s.make(state, p)
-                self._record("make", seg)
-                if not seg.waypoints:
-                    return
-                j = self._add_segment(j, seg)
                 state = self.states[j]
         state = self.states[j]
         if not s.supported(state.active) or self._solved_node >= 0:
