@@ -40,3 +40,10 @@ class PlannerConfig(BaseModel):
     contact_candidates: int = Field(
         6, gt=0, description="contact placements tried when touching the object anew"
     )
+    object_focus: float = Field(
+        0.7,
+        ge=0,
+        le=1,
+        description="probability that an extension grows the object's poses: it starts at the"
+        " node whose object pose is nearest the target's and pushes toward it",
+    )

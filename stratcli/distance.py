@@ -19,14 +19,16 @@ __all__ = ["Geometry"]
 
 _PLANE = int(mujoco.mjtGeom.mjGEOM_PLANE)
 _HFIELD = int(mujoco.mjtGeom.mjGEOM_HFIELD)
+_BOX = int(mujoco.mjtGeom.mjGEOM_BOX)
 
 
 class Geometry:
     """Signed distances, witness points and gradients for a fixed list of body pairs.
 
     A pair's phi is the minimum over its geom pairs of `mj_geomDistance`. Geom pairs whose
-    bounding spheres are farther apart than `cutoff` are never queried: their phi is the
-    bounding-sphere lower bound, which is all a gap check needs.
+    bounding spheres are farther apart than `cutoff` (or, for a box, whose other geom's
+    bounding sphere is that far from the box) are never queried: their phi is that lower
+    bound, which is all a gap check needs.
 
     Args:
         model: the compiled model.
@@ -68,6 +70,12 @@ class Geometry:
             | (rb[self.g1] <= 0)
             | (rb[self.g2] <= 0)
         )
+        # a box's lower bound is the distance from the other geom's bounding sphere to the
+        # box itself, far tighter than two spheres for a table or a long obstacle
+        isbox = gt == _BOX
+        self._box2 = np.flatnonzero(isbox[self.g2])  # geom pairs whose geom 2 is a box
+        self._box1 = np.flatnonzero(isbox[self.g1] & ~isbox[self.g2])
+        self._box_size = model.geom_size
         ngp = len(g1)
         self.phi_gp = np.full(ngp, np.inf)  # (ngp,) per geom pair
         self.fromto = np.zeros((ngp, 6))  # witness points, valid where queried
@@ -96,6 +104,14 @@ class Geometry:
         xpos = d.geom_xpos
         diff = xpos[self.g1] - xpos[self.g2]
         lb = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - self.rsum
+        for ks, box, other in ((self._box2, self.g2, self.g1), (self._box1, self.g1, self.g2)):
+            if len(ks):
+                b, o = box[ks], other[ks]
+                R = d.geom_xmat[b].reshape(-1, 3, 3)
+                local = np.einsum("kji,kj->ki", R, xpos[o] - xpos[b])
+                out = np.maximum(np.abs(local) - self._box_size[b], 0.0)
+                bound = np.sqrt(np.einsum("ij,ij->i", out, out)) - m.geom_rbound[o]
+                lb[ks] = np.maximum(lb[ks], bound)
         near = (lb < self.cutoff) | self.unbounded
         self.phi_gp[:] = lb
         self.queried[:] = near

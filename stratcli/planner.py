@@ -21,6 +21,8 @@ from stratcli.stratum import State
 
 __all__ = ["Status", "PlanStats", "PlanResult", "Planner", "walk_counts"]
 
+_LEAF_FAILS = 4  # object growths from one pose that moved nothing before it is passed over
+
 
 class Status(enum.Enum):
     """How a planning run ended."""
@@ -107,6 +109,7 @@ class Planner:
         self.pair_tries = np.zeros(npairs)  # contact candidates tried per pair
         self.pair_hits = np.zeros(npairs)  # ... and placed (projection converged)
         self._solved_node = -1
+        self.node_fails = np.zeros(cap, dtype=np.intp)  # object growths from here that failed
 
     # ------------------------------------------------------------------ tree
     def _object_key(self, q: np.ndarray) -> bytes:
@@ -212,6 +215,53 @@ class Planner:
                 if self._solved_node < 0 and self._needs_object_motion(self.states[k], target):
                     self._touch_and_push(k, target)
 
+    def _grow_object(self, target: np.ndarray) -> None:
+        """Extend the tree of object poses: push from the pose nearest the target's.
+
+        The node whose object pose is nearest (in metres, rotations scaled by the object's
+        radius) picks the leaf. A node of that leaf already holding contacts whose cones
+        admit the motion pushes on; otherwise the object is touched anew where the cone
+        admits it, after breaking the leaf's contact if no node of the leaf is free.
+        """
+        s = self.space
+        self.stats.extensions += 1
+        N = len(self.states)
+        dist = s.object_distances(self.Q[:N], target)
+        dist[self.node_fails[:N] >= _LEAF_FAILS] = np.inf  # a pose that pushes nowhere
+        i = int(np.argmin(dist))
+        if not np.isfinite(dist[i]):
+            return
+        key = self._object_key(self.Q[i])
+        leaf = self.leaf[key]
+        n0 = len(self.states)
+        desired = s.difference(self.Q[i], target)
+        best, best_score = -1, 0.0
+        for k in leaf[-8:]:
+            st = self.states[k]
+            if s.supported(st.active):
+                score = s.push_alignment(st.q, st.active, desired)
+                if score > best_score:
+                    best, best_score = k, score
+        if best >= 0:
+            seg = s.within(
+                self.states[best], target, max_steps=self.cfg.extend_steps, drive_object=True
+            )
+            self._record("push", seg)
+            if seg.waypoints:
+                self._add_segment(best, seg)
+                return
+        if all(self.states[k].active for k in leaf):
+            k = leaf[-1]
+            st = self.states[k]
+            seg = s.break_contact(st, int(self.rng.choice(st.active)))
+            self._record("break", seg)
+            if not seg.waypoints or self._solved_node >= 0:
+                return
+            i = self._add_segment(k, seg)
+        self._touch_and_push(i, target)
+        if not any(self._object_key(self.Q[k]) != key for k in range(n0, len(self.states))):
+            self.node_fails[leaf] += 1  # the object did not move: count it against the pose
+
     def _make_nearest(self, i: int, wanted: tuple[int, ...]) -> int:
         """Make the contact of `wanted` not yet held at node i whose gap is smallest.
 
@@ -261,23 +311,24 @@ class Planner:
                 q = s.with_object_of(s.random_config(rng, node.q), node.q)
             pick = self._pick_pairs(free_support, need)
             active = tuple(sorted(set(node.active) | set(pick)))
-            pr = None
-            if len(pick) == 1 and c % 2 == 0:
+            if len(pick) == 1 and s.can_place(pick[0]):
                 # a surface point whose normal admits the motion, the robot's point on it
                 pr = s.place_contact(rng, q, pick[0], desired)
                 if pr is not None and not set(active) <= set(pr.active):
                     pr = None
-            if pr is None:
+            else:
                 pr = s.project(q, active, object_free=False, max_iter=20)
-            ok = pr.converged and s.supported(pr.active)
+            ok = pr is not None and pr.converged and s.supported(pr.active)
             for p in pick:
                 self.pair_tries[p] += 1
                 self.pair_hits[p] += ok
-            if not ok:
+            if not ok or pr is None:
                 continue
             score = s.push_alignment(pr.q, pr.active, desired)
             if best is None or score > best[0]:
                 best = (score, pr.q, pr.active)
+            if score > 0.0:
+                break  # the first placement whose cones admit the motion: placements cost
         if best is None or best[0] <= 0.0:
             return
         _score, q_contact, contact_set = best
@@ -346,8 +397,10 @@ class Planner:
                 status = Status.NODE_LIMIT
                 break
             target, target_active = self._sample_target()
-            i = self._nearest(target)
-            self._extend(i, target, target_active)
+            if len(s.object_cols) and self.rng.random() < self.cfg.object_focus:
+                self._grow_object(target)
+            else:
+                self._extend(self._nearest(target), target, target_active)
         elapsed = time.perf_counter() - t0
         end = self._solved_node if self._solved_node >= 0 else int(np.argmin(self.goal_dist))
         path = self._path_to(end)

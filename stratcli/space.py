@@ -83,8 +83,11 @@ class StratifiedSpace:
         self._object_q = np.array(object_q, dtype=np.intp)
         self._is_object_col = np.zeros(self.nv, dtype=bool)
         self._is_object_col[self.object_cols] = True
+        self.start_q = scene.start_qpos.copy()
+        self.object_scale = self._object_scale()
+        # a rotation of the object counts by how far it moves the object's far points
         w = np.ones(self.nv)
-        w[self.object_cols] = cfg.object_weight
+        w[self.object_cols] = cfg.object_weight * self.object_scale**2
         self.weights = w
         winv = 1.0 / w
 
@@ -126,8 +129,38 @@ class StratifiedSpace:
                 self.object_side[i] = 2
             elif self._moves_with_object(p.body1_id):
                 self.object_side[i] = 1
-        self.start_q = scene.start_qpos.copy()
         self._jac = np.zeros((3, self.nv))
+
+    def _object_scale(self) -> np.ndarray:
+        """(k,) length per unit of each object coordinate: 1 for a slide, the object's
+        radius about the joint for a rotation (a turn of 1 rad moves its far points that
+        far), so that object poses compare in metres."""
+        m, d = self.model, mujoco.MjData(self.model)
+        d.qpos[:] = self.start_q
+        mujoco.mj_kinematics(m, d)
+        scale = np.ones(len(self.object_cols))
+        for j in range(m.njnt):
+            da = int(m.jnt_dofadr[j])
+            if da not in set(self.object_cols.tolist()):
+                continue
+            if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_SLIDE):
+                continue
+            anchor = d.xanchor[j]
+            r = 0.0
+            for g in range(m.ngeom):
+                if self._moves_with_object(int(m.geom_bodyid[g])):
+                    r = max(
+                        r, float(np.linalg.norm(d.geom_xpos[g] - anchor)) + float(m.geom_rbound[g])
+                    )
+            width = 3 if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_BALL) else 1
+            for k in range(da, da + width):
+                scale[int(np.searchsorted(self.object_cols, k))] = max(r, 1e-3)
+        return scale
+
+    def object_distances(self, Q: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """(N,) distances [m] from each row's object pose to q's, in object_scale units."""
+        D = self.differences(Q, q)[:, self.object_cols] * self.object_scale
+        return np.sqrt(np.sum(D * D, axis=1))
 
     # ------------------------------------------------------------ structure
     def _moves_with_object(self, body: int) -> bool:
@@ -228,6 +261,16 @@ class StratifiedSpace:
         dq[cols] = JW.T @ y
         return self.proj.clip(self.geo.integrate(q, dq))
 
+    def can_place(self, pair: int) -> bool:
+        """Whether `place_contact` applies to a pair: its object side has box geoms, and
+        the robot has the three coordinates a point pin needs."""
+        side = self.object_side[pair]
+        if side == 0 or len(self.robot_cols) < 3:
+            return False
+        pspec = self.pairs[pair]
+        geoms = pspec.geom_ids2 if side == 2 else pspec.geom_ids1
+        return any(int(self.model.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_BOX) for g in geoms)
+
     def place_contact(
         self, rng: np.random.Generator, q: np.ndarray, pair: int, desired: np.ndarray
     ) -> Projection | None:
@@ -291,15 +334,52 @@ class StratifiedSpace:
             max_iter=30,
             pin_gap=False,
             through=True,
+            end_check=False,
         )
         if not pr.converged:
             return None
         # the pinned point reached the surface point; now settle the contact itself (some
-        # other point of the robot body may be the nearest one there)
+        # other point of the robot body may be the nearest one there), lifting the robot
+        # off any apart body it reached on the way (a finger low on a face meets the table)
+        q = self._settle(pr.q, pair)
         pr = self.proj.project(
-            pr.q, (pair,), (), self.robot_cols, step_cap=0.05, max_iter=15, through=True
+            q, (pair,), (), self.robot_cols, step_cap=0.05, max_iter=15, through=True
         )
         return pr if pr.converged else None
+
+    def _settle(self, q: np.ndarray, pair: int, iters: int = 12) -> np.ndarray:
+        """Newton steps over the robot's columns holding `pair` at the contact offset,
+        every apart pair closer than a margin at that margin and every other contact pair
+        that has sunk in at the contact offset (least W-norm, capped)."""
+        cols = self.robot_cols
+        winv = 1.0 / self.weights[cols]
+        margin = 4.0 * self.contact_tol
+        apart = ~np.array([p.contact for p in self.pairs])
+        for _ in range(iters):
+            phi = self.proj.evaluate(q)
+            close = np.flatnonzero(apart & (phi < margin)).tolist()
+            deep = np.flatnonzero(~apart & (phi < 0.0)).tolist()  # other contacts sunk in
+            deep = [j for j in deep if j != pair]
+            close += deep
+            h = [phi[pair] - self.offset] + [
+                phi[j] - (self.offset if j in deep else margin) for j in close
+            ]
+            if max(abs(v) for v in h) < 1e-6:
+                break
+            J = np.array([self.geo.gradient(i)[cols] for i in [pair, *close]])
+            JW = J * winv
+            try:
+                y = np.linalg.lstsq(JW @ J.T, np.array(h), rcond=1e-9)[0]
+            except np.linalg.LinAlgError:
+                break
+            step = -(JW.T @ y)
+            nrm = float(np.sqrt(np.sum(step * step / winv)))
+            if nrm > 0.05:
+                step *= 0.05 / nrm
+            dq = np.zeros(self.nv)
+            dq[cols] = step
+            q = self.proj.clip(self.geo.integrate(q, dq))
+        return q
 
     def perturb(self, rng: np.random.Generator, q: np.ndarray, spread: float) -> np.ndarray:
         """q with its robot coordinates moved by Gaussian noise of `spread`, within limits."""
@@ -473,6 +553,10 @@ class StratifiedSpace:
         # a push keeps the object's motion as asked and lets the robot take up what the
         # contacts require: the object's coordinates weigh far more in that projection
         steer_winv = winv * np.where(self._is_object_col[cols], 1e-3, 1.0) if drive_object else winv
+        push_winv = None
+        if drive_object:
+            push_winv = 1.0 / self.weights
+            push_winv[self.object_cols] *= 1e-3
         q = state.q.copy()
         phi = self.proj.evaluate(q)
         wps: list[Waypoint] = []
@@ -488,9 +572,14 @@ class StratifiedSpace:
             if P is None:
                 return Segment(tuple(wps), "licq")
             cone = self._cone_data(active) if object_free else None
-            if drive_object and cone:
-                delta = self._steer_into_cones(cone, delta, cols)
             d = P @ delta
+            d = self._slide(rows.J, phi, d, delta, cols, steer_winv, active, avoid)
+            if drive_object and cone:
+                # the object's motion as slid along what it must not hit, then into the
+                # contact cones, then slid again
+                steered = self._steer_into_cones(cone, d * steer, cols)
+                d = P @ steered
+                d = self._slide(rows.J, phi, d, steered, cols, steer_winv, active, avoid)
             nrm = float(np.sqrt(np.sum(d * d / winv)))
             if nrm < 1e-3 * cfg.step:
                 return Segment(tuple(wps), "reached" if dist < cfg.step else "stuck")
@@ -502,7 +591,14 @@ class StratifiedSpace:
             if reason:
                 return Segment(tuple(wps), reason)
             pr = self.proj.project(
-                q1, active, anchors, cols, step_cap=cfg.step, max_iter=10, phi0=phi1
+                q1,
+                active,
+                anchors,
+                cols,
+                step_cap=cfg.step,
+                max_iter=10,
+                phi0=phi1,
+                winv=push_winv,
             )
             if not pr.converged:
                 return Segment(tuple(wps), "projection")
@@ -521,6 +617,47 @@ class StratifiedSpace:
             if pr.active != active:
                 return Segment(tuple(wps), "contact")
         return Segment(tuple(wps), "steps")
+
+    def _slide(
+        self,
+        J: np.ndarray,
+        phi: np.ndarray,
+        d: np.ndarray,
+        delta: np.ndarray,
+        cols: np.ndarray,
+        winv: np.ndarray,
+        active: tuple[int, ...],
+        avoid: np.ndarray | None,
+    ) -> np.ndarray:
+        """The step d with its approach to nearby surfaces that must stay apart removed.
+
+        An apart pair (or an avoided contact pair) within a few tolerances whose gap the
+        step would close gets its gap held to first order: the move slides along that
+        surface instead of stopping at it (a block along an obstacle, a hand along the
+        table). Returns d unchanged when nothing is near or the rows are degenerate.
+        """
+        must = self.proj.apart if avoid is None else self.proj.apart | avoid
+        if active:
+            must = must.copy()
+            must[list(active)] = False
+        near = np.flatnonzero(must & (phi < 5.0 * self.contact_tol))
+        if len(near) == 0:
+            return d
+        extra: list[np.ndarray] = []
+        for _ in range(2):
+            added = False
+            for j in near.tolist():
+                g = self.geo.gradient(j)[cols]
+                if float(g @ d) < 0.0 and not any(g is e for e in extra):
+                    extra.append(g)
+                    added = True
+            if not added:
+                break
+            P = tangent_projector(np.vstack([J, *extra]), winv)
+            if P is None:
+                return d
+            d = P @ delta
+        return d
 
     def push_alignment(self, q: np.ndarray, active: tuple[int, ...], desired: np.ndarray) -> float:
         """How well contacts at q can push the object along `desired` (nv,).
@@ -603,7 +740,9 @@ class StratifiedSpace:
                 continue
             t = v - a * n_in
             tn = float(np.linalg.norm(t))
-            alpha = max(math.acos(min(1.0, cosa + 0.02)), 0.0)
+            # aim further inside than the check's margin: the robot's follow-up moves the
+            # contact point a little on the finite step
+            alpha = max(math.acos(min(1.0, cosa + 0.06)), 0.0)
             if tn < 1e-12:
                 continue
             axis = math.cos(alpha) * n_in + math.sin(alpha) * t / tn

@@ -265,9 +265,7 @@ def test_penetration_sign_and_normal(arm: Geometry, pair: int, depth: float) -> 
         # from the moving body (body1) into the table (body2): straight down, both signs
         np.testing.assert_allclose(n, [0.0, 0.0, -1.0], atol=1e-9)
         assert abs(np.linalg.norm(p2 - p1)) == pytest.approx(abs(phi), abs=1e-9)
-        np.testing.assert_allclose(
-            arm.gradient(pair), central_difference(arm, q)[pair], atol=TOL
-        )
+        np.testing.assert_allclose(arm.gradient(pair), central_difference(arm, q)[pair], atol=TOL)
 
 
 def test_slide_gradient_is_the_normal(arm: Geometry) -> None:
@@ -341,14 +339,32 @@ def test_plane_pairs_are_always_queried(point_model: mujoco.MjModel) -> None:
 
 
 def test_far_pair_reports_at_least_the_cutoff(point_model: mujoco.MjModel) -> None:
-    """Bounding spheres overlap (the floor is long), but the gap is beyond the cut-off."""
+    """Bounding spheres overlap (the floor is long), but the gap is beyond the cut-off:
+    the box bound (sphere to box) sees it without a query."""
     m = point_model
     geo = Geometry(m, [pair_spec(m, "robot", "floor")], cutoff=0.1)
     geo.set_qpos(np.array([0.3, 0.2]))  # true gap 0.15
     before = geo.queries
     phi = geo.evaluate()
-    assert geo.queries - before == 1  # queried (bounding-sphere bound is below the cut-off)
+    assert geo.queries - before == 0
     assert 0.1 <= phi[0] <= 0.15 + 1e-12
+    geo.set_qpos(np.array([0.3, 0.12]))  # true gap 0.07: within the cut-off, queried
+    phi = geo.evaluate()
+    assert geo.queries - before == 1
+    assert phi[0] == pytest.approx(0.07, abs=1e-9)
+
+
+def test_box_bound_never_exceeds_the_distance(point_model: mujoco.MjModel) -> None:
+    """Unqueried pairs report a lower bound: never above the true gap, wherever they are."""
+    m = point_model
+    pairs = [pair_spec(m, "robot", "floor"), pair_spec(m, "robot", "far")]
+    geo = Geometry(m, pairs, cutoff=0.02)
+    ref = Geometry(m, pairs, cutoff=100.0)
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        q = rng.uniform(-2.0, 2.0, size=m.nq)
+        lb, true = phi_at(geo, q), phi_at(ref, q)
+        assert np.all(lb <= true + 1e-12)
 
 
 def test_cutoff_witness_of_unqueried_pair_is_queried_on_demand(point_model: mujoco.MjModel) -> None:
