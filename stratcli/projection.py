@@ -107,7 +107,20 @@ class Projector:
         apart = self.apart if avoid is None else self.apart | (avoid & ~self._mask(active))
         contact = self.contact & ~apart
         scale = 1.0
-        for _ in range(6):
+        # a surface within a few tolerances may be crossed between the ends of a step (a
+        # corner, a turning body): those steps are checked at their midpoint too, as
+        # `strat check` checks every segment
+        near = np.any(phi < 5.0 * tol)
+        mid_bad = np.zeros(len(phi), dtype=bool)
+        hit_contact = hit_apart = mid_bad
+        phi_new = phi
+        for _ in range(8):
+            if near:
+                phi_mid = self.evaluate(self.clip(geo.integrate(q, 0.5 * scale * dq)))
+                mid_bad = (apart & (phi_mid <= 0.5 * tol)) | (contact & (phi_mid < -0.6 * tol))
+                if mid_bad.any():
+                    scale *= 0.5
+                    continue
             q_new = self.clip(geo.integrate(q, scale * dq))
             phi_new = self.evaluate(q_new)
             inactive = ~self._mask(active)
@@ -137,11 +150,26 @@ class Projector:
                 break
             scale *= 0.98 * t
         # the remaining overlap is within tolerance for contact pairs; apart pairs fail
+        if mid_bad.any():
+            return q, phi, "apart" if (mid_bad & apart).any() else "penetration"
         if hit_apart.any():
             return q, phi, "apart"
         if np.any(phi_new[hit_contact] < -0.5 * tol):
             return q, phi, "penetration"
         return q_new, phi_new, ""
+
+    def midpoint_ok(self, q0: np.ndarray, q1: np.ndarray, phi0: np.ndarray) -> bool:
+        """Whether the midpoint of the segment q0-q1 is free (apart pairs apart, contact
+        pairs not sunk past tolerance); only checked when a gap at q0 is within a few
+        tolerances. Leaves the geometry at q1 when it evaluates."""
+        tol = self.contact_tol
+        if not np.any(phi0 < 5.0 * tol):
+            return True
+        dq = self.geo.difference(q0, q1)
+        phi = self.evaluate(self.geo.integrate(q0, 0.5 * dq))
+        ok = not np.any((self.apart & (phi <= 0.5 * tol)) | (self.contact & (phi < -0.6 * tol)))
+        self.evaluate(q1)
+        return ok
 
     def _mask(self, active: set[int] | Sequence[int]) -> np.ndarray:
         m = np.zeros(len(self.contact), dtype=bool)

@@ -494,6 +494,8 @@ class StratifiedSpace:
             )
             if not pr.converged:
                 return Segment(tuple(wps), "projection")
+            if not self.proj.midpoint_ok(q, pr.q, phi):
+                return Segment(tuple(wps), "midpoint")
             q = pr.q
             phi = self.proj.evaluate(q)
             act = set(pr.active)
@@ -572,6 +574,7 @@ class StratifiedSpace:
             if P is None:
                 return Segment(tuple(wps), "licq")
             cone = self._cone_data(active) if object_free else None
+            points = self._cone_points(cone) if cone else []
             d = P @ delta
             d = self._slide(rows.J, phi, d, delta, cols, steer_winv, active, avoid)
             if drive_object and cone:
@@ -610,8 +613,13 @@ class StratifiedSpace:
             new_dist = self._steer_dist(pr.q, target, drive_object)
             if new_dist > dist - 0.05 * cfg.step and pr.active == active:
                 return Segment(tuple(wps), "stuck")
+            if not self.proj.midpoint_ok(q, pr.q, phi):
+                return Segment(tuple(wps), "midpoint")
+            phi = self.proj.evaluate(pr.q)
+            if points and not self._cone_finite_ok(points):
+                self.proj.evaluate(q)
+                return Segment(tuple(wps), "cone")
             q, dist = pr.q, new_dist
-            phi = self.proj.evaluate(q)
             ev = "make" if len(pr.active) > len(active) else move
             wps.append(Waypoint(State(q.copy(), pr.active, pr.anchors), ev))
             if pr.active != active:
@@ -715,6 +723,36 @@ class StratifiedSpace:
             Jc = geo.point_jacobian(body, com)
             out.append((i, J, n_eff / ne, self.cone_cos[i], Jc))
         return out
+
+    def _cone_points(
+        self, cone: list[ConeRow]
+    ) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray, float]]:
+        """Per cone row at the current state: (object body, the contact point in its
+        frame, that point in the world, inward normal, cos of the half-angle)."""
+        out = []
+        geo = self.geo
+        for i, _J, n_in, cosa, _Jc in cone:
+            p1, p2, _n = geo.witness(i)
+            side = self.object_side[i]
+            body = int(geo.body2[i] if side == 2 else geo.body1[i])
+            p_o = p2 if side == 2 else p1
+            out.append((body, geo.to_local(body, p_o), p_o, n_in, cosa))
+        return out
+
+    def _cone_finite_ok(
+        self, points: list[tuple[int, np.ndarray, np.ndarray, np.ndarray, float]]
+    ) -> bool:
+        """The cone on the finite step just taken (the geometry at its end): the object's
+        contact point moved within the cone of the normal at the start, as `strat check`
+        sees it."""
+        for body, local, p0, n_in, cosa in points:
+            v = self.geo.to_world(body, local) - p0
+            vn = float(np.linalg.norm(v))
+            if vn < 1e-9:
+                continue
+            if float(v @ n_in) < (cosa + 0.01) * vn:
+                return False
+        return True
 
     def _steer_into_cones(
         self, cone: list[ConeRow], delta: np.ndarray, cols: np.ndarray
