@@ -17,7 +17,7 @@ from stratcli.distance import Geometry
 from stratcli.goal import Goal
 from stratcli.projection import Projection, Projector
 from stratcli.scene import Scene
-from stratcli.stratum import State, stack_rows, tangent_projector
+from stratcli.stratum import Anchor, State, stack_rows, tangent_projector
 
 __all__ = ["Segment", "Waypoint", "StratifiedSpace"]
 
@@ -320,32 +320,49 @@ class StratifiedSpace:
         local = rng.uniform(-0.8, 0.8, size=3) * size
         local[ax] = sgn * (size[ax] + self.offset)
         target = c + R @ local
-        from stratcli.stratum import Anchor
-
         l_rob = geo.to_local(b_rob, p_rob)
-        l_obj = geo.to_local(b_obj, target)
-        anchor = Anchor(pair, l_rob, l_obj) if side == 2 else Anchor(pair, l_obj, l_rob)
-        pr = self.proj.project(
-            q,
-            (pair,),
-            (anchor,),
-            self.robot_cols,
-            step_cap=0.5,
-            max_iter=30,
-            pin_gap=False,
-            through=True,
-            end_check=False,
-        )
-        if not pr.converged:
+        q = self._pin_point(q, b_rob, l_rob, target)
+        if q is None:
             return None
         # the pinned point reached the surface point; now settle the contact itself (some
         # other point of the robot body may be the nearest one there), lifting the robot
         # off any apart body it reached on the way (a finger low on a face meets the table)
-        q = self._settle(pr.q, pair)
+        q = self._settle(q, pair)
         pr = self.proj.project(
             q, (pair,), (), self.robot_cols, step_cap=0.05, max_iter=15, through=True
         )
         return pr if pr.converged else None
+
+    def _pin_point(
+        self, q: np.ndarray, body: int, local: np.ndarray, target: np.ndarray, iters: int = 30
+    ) -> np.ndarray | None:
+        """Inverse kinematics of one robot point: the robot's columns moved (least W-norm
+        Newton steps, capped, within limits) until the point `local` of `body` is at the
+        world point `target`. Kinematics only, no distance query; None if it fails."""
+        geo, cols = self.geo, self.robot_cols
+        winv = 1.0 / self.weights[cols]
+        jac = np.zeros((3, self.nv))
+        q = q.copy()
+        for _ in range(iters):
+            geo.set_qpos(q)
+            x = geo.to_world(body, local)
+            h = x - target
+            if float(np.max(np.abs(h))) < 1e-5:
+                return q
+            J = geo.point_jacobian(body, x, jac)[:, cols]
+            JW = J * winv
+            try:
+                y = np.linalg.solve(JW @ J.T + 1e-9 * np.eye(3), h)
+            except np.linalg.LinAlgError:
+                return None
+            step = -(JW.T @ y)
+            nrm = float(np.sqrt(np.sum(step * step / winv)))
+            if nrm > 0.5:
+                step *= 0.5 / nrm
+            dq = np.zeros(self.nv)
+            dq[cols] = step
+            q = self.proj.clip(geo.integrate(q, dq))
+        return None
 
     def _settle(self, q: np.ndarray, pair: int, iters: int = 12) -> np.ndarray:
         """Newton steps over the robot's columns holding `pair` at the contact offset,
@@ -494,8 +511,17 @@ class StratifiedSpace:
             )
             if not pr.converged:
                 return Segment(tuple(wps), "projection")
-            if not self.proj.midpoint_ok(q, pr.q, phi):
+            mids = self._refine(q, pr.q, phi, rest, anchors, cols, release=pair)
+            if mids is None:
                 return Segment(tuple(wps), "midpoint")
+            for qm in mids:
+                held = (
+                    phi[pair] <= self.contact_tol
+                    and self.proj.evaluate(qm)[pair] <= self.contact_tol
+                )
+                lab = tuple(sorted(set(rest) | ({pair} if held else set())))
+                anc = anchors + tuple(a for a in state.anchors if a.pair == pair and held)
+                wps.append(Waypoint(State(qm, lab, anc), "break"))
             q = pr.q
             phi = self.proj.evaluate(q)
             act = set(pr.active)
@@ -613,7 +639,8 @@ class StratifiedSpace:
             new_dist = self._steer_dist(pr.q, target, drive_object)
             if new_dist > dist - 0.05 * cfg.step and pr.active == active:
                 return Segment(tuple(wps), "stuck")
-            if not self.proj.midpoint_ok(q, pr.q, phi):
+            mids = self._refine(q, pr.q, phi, active, anchors, cols, winv=push_winv)
+            if mids is None:
                 return Segment(tuple(wps), "midpoint")
             phi = self.proj.evaluate(pr.q)
             if points and not self._cone_finite_ok(points):
@@ -621,10 +648,59 @@ class StratifiedSpace:
                 return Segment(tuple(wps), "cone")
             q, dist = pr.q, new_dist
             ev = "make" if len(pr.active) > len(active) else move
+            wps.extend(Waypoint(State(qm, active, anchors), move) for qm in mids)
             wps.append(Waypoint(State(q.copy(), pr.active, pr.anchors), ev))
             if pr.active != active:
                 return Segment(tuple(wps), "contact")
         return Segment(tuple(wps), "steps")
+
+    def _refine(
+        self,
+        q0: np.ndarray,
+        q1: np.ndarray,
+        phi0: np.ndarray,
+        active: tuple[int, ...],
+        anchors: tuple[Anchor, ...],
+        cols: np.ndarray,
+        *,
+        winv: np.ndarray | None = None,
+        release: int = -1,
+        depth: int = 2,
+    ) -> list[np.ndarray] | None:
+        """Configurations to put between q0 and q1 (both on the stratum of `active`) so
+        that every piece has a free midpoint: the midpoint is projected onto the stratum
+        and each half refined again, `depth` times at most. [] when the segment is fine
+        as it is; None when it cannot be made so (the move ends there)."""
+        if self.proj.midpoint_ok(q0, q1, phi0):
+            return []
+        if depth == 0:
+            return None
+        qm = self.geo.integrate(q0, 0.5 * self.difference(q0, q1))
+        pr = self.proj.project(
+            qm,
+            active,
+            anchors,
+            cols,
+            step_cap=self.cfg.step,
+            max_iter=10,
+            winv=winv,
+            release=release,
+            through=True,
+        )
+        if not pr.converged or set(pr.active) != set(active):
+            return None
+        phi_m = self.proj.evaluate(pr.q)
+        left = self._refine(
+            q0, pr.q, phi0, active, anchors, cols, winv=winv, release=release, depth=depth - 1
+        )
+        if left is None:
+            return None
+        right = self._refine(
+            pr.q, q1, phi_m, active, anchors, cols, winv=winv, release=release, depth=depth - 1
+        )
+        if right is None:
+            return None
+        return [*left, pr.q, *right]
 
     def _slide(
         self,
