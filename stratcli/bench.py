@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import multiprocessing
 import os
@@ -13,20 +14,28 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from stratcli import __version__
 from stratcli.errors import StratError
 from stratcli.fileio import append_line_atomic, check_writable
 
 __all__ = [
-    "TrialSpec", "run_trial", "run_bench", "check_bench", "read_trials", "trials_path",
-    "summarize", "machine", "THREAD_VARS",
+    "TrialSpec", "run_trial", "run_bench", "check_bench", "check_backend", "read_trials",
+    "trials_path", "summarize", "machine", "THREAD_VARS", "BACKENDS", "RAY_TASK_OPTIONS",
 ]  # fmt: skip
 
 THREAD_VARS = (
     "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
     "NUMEXPR_NUM_THREADS", "VECLIB_MAXIMUM_THREADS",
 )  # fmt: skip
+BACKENDS = ("local", "ray")  # a process pool on this machine; Ray tasks on a Ray cluster
+# one CPU per trial, thread caps in the worker's environment before numpy loads, no retry
+RAY_TASK_OPTIONS: dict[str, Any] = {
+    "num_cpus": 1,
+    "max_retries": 0,
+    "runtime_env": {"env_vars": dict.fromkeys(THREAD_VARS, "1")},
+}
 
 
 @dataclass(frozen=True)
@@ -113,11 +122,11 @@ def run_trial(spec: TrialSpec) -> dict[str, object]:
         path = default_plan_path(scene, spec.seed, Path(spec.out_dir))
         plan = to_plan(scene, result, seed=spec.seed, plan_path=path)
         save_plan(plan, path, scene.xml, scene.assets)
-        stats = plan.stats.to_dict()  # the plan's own stats, so the two never disagree
+        stats = plan.stats.to_dict()  # the plan's own counts, so the two never disagree
         record.update(
             solved=result.solved,
             status=result.status.value,
-            time_s=stats.pop("planning_time_s"),
+            time_s=result.stats.planning_time_s,  # measured, so not in the plan file
             **{k: stats[k] for k in _RECORD_STATS},
             plan=path.relative_to(spec.out_dir).as_posix()
             if path.is_relative_to(spec.out_dir)
@@ -181,6 +190,36 @@ def check_bench(tasks: Iterable[tuple[str, str]], out_dir: Path) -> None:
         check_writable(out_dir / name / "plans", folder=True, what="plans folder")
 
 
+def _import_ray() -> Any:
+    try:
+        import ray
+    except ImportError as exc:
+        raise StratError(
+            f"--backend ray needs Ray, which cannot be imported here ({exc}): install it with "
+            "`pip install 'stratcli[ray]'`, or leave out --backend to run on this machine's "
+            "process pool"
+        ) from None
+    return ray
+
+
+def check_backend(backend: str, address: str | None = None) -> None:
+    """Refuse, before any trial runs, an unknown backend, or Ray where it is not installed.
+
+    Args:
+        backend: "local" (a process pool) or "ray" (Ray tasks).
+        address: The Ray cluster to connect to; only with backend "ray".
+
+    Raises:
+        StratError: Naming the valid backends, or how to install Ray.
+    """
+    if backend not in BACKENDS:
+        raise StratError(f"--backend must be one of {', '.join(BACKENDS)}, found {backend!r}")
+    if address is not None and backend != "ray":
+        raise StratError(f"--address {address} names a Ray cluster, which only --backend ray uses")
+    if backend == "ray":
+        _import_ray()
+
+
 def run_bench(
     tasks: Iterable[tuple[str, str]],
     *,
@@ -191,12 +230,16 @@ def run_bench(
     time_limit: float | None = None,
     resume: bool = False,
     on_result: Callable[[str, dict[str, object]], None] | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> dict[str, list[dict[str, object]]]:
     """Run `trials` seeds of each (task name, task path) and append each record at once.
 
     A worker that dies (killed, out of memory) breaks its whole pool; the trials that were
     running beside it are run again, one at a time, so that only the trial whose own
-    worker dies is recorded as failed.
+    worker dies is recorded as failed. With backend "ray" each trial is one Ray task
+    (see `_run_ray`), and the records are appended here, by the caller, exactly as the
+    pool's are.
 
     Args:
         tasks: (task name, task YAML path) pairs.
@@ -207,11 +250,18 @@ def run_bench(
         time_limit: per-trial planning limit [s] (default: each task's own).
         resume: run only the seeds missing from each task's trials.jsonl.
         on_result: called with (task name, record) as each trial finishes.
+        backend: "local" (a process pool of `workers`) or "ray" (Ray tasks, at most
+            `workers` in flight; 0 for no cap: Ray runs one per CPU of the cluster).
+        address: The Ray cluster (e.g. "auto", "ray://head:10001"); None connects to the
+            one RAY_ADDRESS names, else starts a local Ray instance for the run. Ignored
+            when Ray is already initialised in this process.
 
     Raises:
-        StratError: see `check_bench`; nothing has run then.
+        StratError: see `check_bench` and `check_backend`, or the Ray cluster cannot be
+            reached; nothing has run then.
     """
     tasks = list(tasks)
+    check_backend(backend, address)
     check_bench(tasks, out_dir)
     todo: list[tuple[str, TrialSpec]] = []
     done: dict[str, list[dict[str, object]]] = {}
@@ -232,6 +282,9 @@ def run_bench(
         if on_result:
             on_result(name, rec)
 
+    if backend == "ray":
+        _run_ray(todo, workers, address, record)
+        return done
     pending = list(todo)
     while pending:
         lost, pending = _run_pool(pending, max(1, workers), record)
@@ -298,6 +351,71 @@ def _run_alone(item: _Item) -> dict[str, object]:
         fut = pool.submit(run_trial, item[1])
         exc = fut.exception()
         return fut.result() if exc is None else _died(item, exc)
+
+
+def _absolute(spec: TrialSpec) -> TrialSpec:
+    """The trial with absolute paths: a Ray worker's working directory is not ours."""
+    return TrialSpec(
+        str(Path(spec.task).absolute()), spec.seed, str(Path(spec.out_dir).absolute()),
+        spec.time_limit,
+    )  # fmt: skip
+
+
+def _ray_failed(item: _Item, exc: BaseException) -> dict[str, object]:
+    rec = _died(item, exc)
+    first = next((ln.strip() for ln in str(exc).splitlines() if ln.strip()), "")
+    rec["reason"] = f"Ray task failed: {type(exc).__name__}: {first}"
+    return rec
+
+
+def _run_ray(pending: list[_Item], workers: int, address: str | None, record: _Record) -> None:
+    """Run trials as Ray tasks and record each as it finishes, in the order they finish.
+
+    Each task asks for one CPU and runs `run_trial` in a worker whose thread caps
+    (THREAD_VARS) are in its environment from the start, as the pool's spawned workers'
+    are. A task is never retried: one whose worker dies, or that Ray loses, is recorded as
+    failed with Ray's reason. Task files and the results folder are passed as absolute
+    paths, so a cluster's nodes must see them at the same paths (a shared filesystem).
+    """
+    ray = _import_ray()
+    started = not ray.is_initialized()
+    if started:
+        import logging
+
+        try:
+            ray.init(
+                address=address, include_dashboard=False, log_to_driver=False,
+                logging_level=logging.WARNING,
+            )  # fmt: skip
+        except Exception as exc:  # noqa: BLE001 - Ray raises ConnectionError, RuntimeError, ...
+            where = f"the Ray cluster at {address}" if address else "a local Ray instance"
+            raise StratError(
+                f"cannot start or reach {where}: {' '.join(str(exc).split())}; start one with "
+                "`ray start --head`, or leave out --address to start a local one"
+            ) from None
+    trial = ray.remote(**RAY_TASK_OPTIONS)(run_trial)
+    cap = workers if workers > 0 else len(pending)
+    queue = list(pending)
+    running: dict[Any, _Item] = {}
+    try:
+        while queue or running:
+            while queue and len(running) < cap:
+                item = queue.pop(0)
+                running[trial.remote(_absolute(item[1]))] = item
+            finished, _ = ray.wait(list(running), num_returns=1)
+            for ref in finished:
+                item = running.pop(ref)
+                try:
+                    rec = ray.get(ref)
+                except Exception as exc:  # noqa: BLE001 - the worker died, or Ray lost the task
+                    rec = _ray_failed(item, exc)
+                record(item, rec)
+    finally:
+        for ref in running:  # interrupted: the unfinished trials stay missing, for --resume
+            with contextlib.suppress(Exception):
+                ray.cancel(ref, force=True)
+        if started:
+            ray.shutdown()
 
 
 def summarize(records: list[dict[str, object]]) -> dict[str, object]:

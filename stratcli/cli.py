@@ -76,7 +76,7 @@ def plan(
         return
     r, p = outcome.result, outcome.plan
     st = r.stats
-    strata = []
+    strata: list[str] = []
     for wp in p.waypoints:
         label = "{" + ", ".join(wp.active) + "}"
         if not strata or strata[-1] != label:
@@ -216,18 +216,37 @@ def bench(
         typer.Argument(metavar="[TASKS]...", help="task YAMLs (default: tasks/*.yaml)"),
     ] = None,
     trials: Annotated[int, typer.Option(help="seeds per task")] = 48,
-    workers: Annotated[int, typer.Option(help="worker processes (default: cores)")] = 0,
+    workers: Annotated[
+        int, typer.Option(help="worker processes (default: cores; see --backend)")
+    ] = 0,
     time_limit: Annotated[float | None, typer.Option(help="per-trial limit [s]")] = None,
     seed_base: Annotated[int, typer.Option(help="first seed")] = 0,
     out: Annotated[Path, typer.Option(help="results folder")] = Path("results"),
     resume: Annotated[
         bool, typer.Option(help="run only the seeds missing from trials.jsonl")
     ] = False,
+    backend: Annotated[
+        str,
+        typer.Option(
+            help="where trials run: local (a process pool on this machine) or ray (Ray "
+            "tasks, one CPU each; needs pip install 'stratcli[ray]')"
+        ),
+    ] = "local",
+    address: Annotated[
+        str | None,
+        typer.Option(
+            help="the Ray cluster for --backend ray, e.g. auto or ray://head:10001 (default: "
+            "RAY_ADDRESS, else a local Ray instance started for the run)"
+        ),
+    ] = None,
 ) -> None:
     """Run many seeds per task, one worker process per trial capped to one thread.
 
     Each trial is timed as planning wall time after model load and appended at once to
-    <out>/<task>/trials.jsonl; plans go to <out>/<task>/plans/.
+    <out>/<task>/trials.jsonl; plans go to <out>/<task>/plans/. With --backend ray the
+    same trials run as Ray tasks (--workers then caps how many run at once; by default
+    Ray runs one per CPU of the cluster); task files and --out must be at the same paths
+    on every node.
     """
     from rich.progress import (
         BarColumn,
@@ -237,7 +256,7 @@ def bench(
         TimeRemainingColumn,
     )
 
-    from stratcli.bench import check_bench, run_bench
+    from stratcli.bench import check_backend, check_bench, run_bench
     from stratcli.scene import load_scene
 
     _require("--trials", trials, least=1)
@@ -254,13 +273,15 @@ def bench(
         except StratError as exc:
             _fail(exc)
     try:
+        check_backend(backend, address)
         check_bench(named, out)
     except StratError as exc:
         _fail(exc)
-    n_workers = workers or os.cpu_count() or 1
-    state: dict[str, dict[str, list[float] | int]] = {
-        n: {"times": [], "solved": 0, "done": 0} for n, _ in named
-    }
+    # Ray schedules by its cluster's CPUs; the local pool needs a size
+    n_workers = workers if backend == "ray" else workers or os.cpu_count() or 1
+    times: dict[str, list[float]] = {n: [] for n, _ in named}
+    solved: dict[str, int] = dict.fromkeys(times, 0)
+    finished: dict[str, int] = dict.fromkeys(times, 0)
     with Progress(
         TextColumn("{task.description}"),
         BarColumn(),
@@ -272,17 +293,17 @@ def bench(
         bars = {n: progress.add_task(n, total=trials, info="") for n, _ in named}
 
         def on_result(name: str, rec: dict[str, object]) -> None:
-            s = state[name]
-            s["done"] = int(s["done"]) + 1  # type: ignore[call-overload]
+            finished[name] += 1
             if rec.get("solved"):
-                s["solved"] = int(s["solved"]) + 1  # type: ignore[call-overload]
-            if rec.get("time_s") is not None:
-                s["times"].append(float(rec["time_s"]))  # type: ignore[union-attr, arg-type]
-            med = statistics.median(s["times"]) if s["times"] else float("nan")  # type: ignore[arg-type]
+                solved[name] += 1
+            t = rec.get("time_s")
+            if isinstance(t, int | float):
+                times[name].append(float(t))
+            med = statistics.median(times[name]) if times[name] else float("nan")
             progress.update(
                 bars[name],
                 advance=1,
-                info=f"solved {s['solved']}/{s['done']}  median {med * 1e3:.0f} ms",
+                info=f"solved {solved[name]}/{finished[name]}  median {med * 1e3:.0f} ms",
             )
 
         try:
@@ -295,6 +316,8 @@ def bench(
                 time_limit=time_limit,
                 resume=resume,
                 on_result=on_result,
+                backend=backend,
+                address=address,
             )
         except (StratError, OSError) as exc:
             progress.stop()
@@ -327,7 +350,10 @@ def report(
 
     Writes <DIR>/table.md, table.csv and table.tex, and <DIR>/figures/walk_<task> (the
     median plan drawn as a walk over strata) and times_<task> (planning-time ECDF) as PNG
-    and SVG. The paper's published figures are shown beside tasks named tblock and cube.
+    and SVG, and storyboard_<task>.png (the median plan rendered offscreen, frame by
+    frame; left out, with the reason, where no OpenGL backend works or the plan's model
+    cannot be loaded). The paper's published figures are shown beside tasks named tblock
+    and cube.
     """
     from stratcli.report import (
         build_table,
@@ -387,6 +413,135 @@ def walk(
         _fail(exc)
         return
     console.print("wrote " + ", ".join(str(p) for p in written))
+
+
+@app.command()
+def render(
+    plan_file: Annotated[
+        Path, typer.Argument(metavar="PLAN", help="plan JSON written by `strat plan`")
+    ],
+    storyboard: Annotated[
+        Path | None,
+        typer.Option(
+            help="PNG of --frames frames along the path, side by side (default "
+            "<plan stem>_storyboard.png beside the plan, unless --video is given)"
+        ),
+    ] = None,
+    video: Annotated[
+        Path | None,
+        typer.Option(help="video of the whole path; the suffix picks the format: .mp4 or .gif"),
+    ] = None,
+    frames: Annotated[
+        int, typer.Option(help="storyboard frames, at waypoints evenly spaced along the path")
+    ] = 6,
+    fps: Annotated[float, typer.Option(help="video frames per second")] = 30.0,
+    duration: Annotated[float, typer.Option(help="time the path takes in the video [s]")] = 6.0,
+    width: Annotated[int, typer.Option(help="width of one frame [px]")] = 480,
+    height: Annotated[int, typer.Option(help="height of one frame [px]")] = 360,
+    azimuth: Annotated[
+        float, typer.Option(help="camera heading about the world z axis [deg]; 90 looks along +y")
+    ] = 90.0,
+    elevation: Annotated[
+        float, typer.Option(help="camera angle above the horizon [deg]; -90 looks straight down")
+    ] = -55.0,
+    distance: Annotated[
+        float | None,
+        typer.Option(
+            help="camera distance from the scene centre [m] (default: the nearest that keeps "
+            "every moving body in view)"
+        ),
+    ] = None,
+) -> None:
+    """Draw a plan offscreen with MuJoCo's renderer: a storyboard PNG and/or a video.
+
+    The storyboard is the paper's Figure 1: frames along the path, each labelled with its
+    waypoint, |A| and the move that reached it. The video plays the whole path at constant
+    speed. Works headless (MUJOCO_GL=egl, else osmesa); exits 2 with what to install when
+    no OpenGL backend works, or when the plan's model cannot be loaded.
+    """
+    from stratcli.fileio import check_writable
+    from stratcli.render import Camera, render_storyboard, render_video
+
+    _require("--frames", frames, least=1)
+    _require("--fps", fps, least=0, strict=True)
+    _require("--duration", duration, least=0, strict=True, unit=" s")
+    _require("--width", width, least=16)
+    _require("--height", height, least=16)
+    _require("--distance", distance, least=0, strict=True, unit=" m")
+    if storyboard is None and video is None:
+        storyboard = plan_file.with_name(f"{plan_file.stem}_storyboard.png")
+    camera = Camera(azimuth=azimuth, elevation=elevation, distance=distance)
+    for option, target, example in (
+        ("--storyboard", storyboard, f"{plan_file.stem}_storyboard.png"),
+        ("--video", video, f"{plan_file.stem}.mp4"),
+    ):
+        if target is not None and target.is_dir():
+            _fail(StratError(f"{option} {target} is a folder; name a file: {target / example}"))
+    try:
+        done = []
+        for target, what in ((storyboard, "storyboard"), (video, "video")):
+            if target is not None:
+                check_writable(target, what=f"{what} file")
+        if storyboard is not None:
+            done.append(
+                render_storyboard(
+                    plan_file,
+                    storyboard,
+                    frames=frames,
+                    width=width,
+                    height=height,
+                    camera=camera,
+                )
+            )
+        if video is not None:
+            done.append(
+                render_video(
+                    plan_file,
+                    video,
+                    fps=fps,
+                    duration=duration,
+                    width=width,
+                    height=height,
+                    camera=camera,
+                )
+            )
+    except (StratError, OSError) as exc:
+        _fail(exc)
+        return
+    for r in done:
+        what = (
+            f"{r.frames} frames at waypoints {', '.join(map(str, r.waypoints))}"
+            if r.path.suffix.lower() == ".png"
+            else f"{r.frames} frames at {fps:g} fps"
+        )
+        console.print(
+            f"wrote {escape(str(r.path))} ({r.width}x{r.height} px, {what}; {r.backend})",
+            highlight=False,
+        )
+
+
+@app.command()
+def view(
+    plan_file: Annotated[
+        Path, typer.Argument(metavar="PLAN", help="plan JSON written by `strat plan`")
+    ],
+    duration: Annotated[float, typer.Option(help="time one playthrough takes [s]")] = 6.0,
+    loop: Annotated[
+        bool, typer.Option(help="play again after the end, until the window is closed")
+    ] = True,
+) -> None:
+    """Replay a plan in MuJoCo's interactive viewer (needs a display).
+
+    The path plays at constant speed; drag to turn the camera, close the window to stop.
+    Without a display this exits 2: use `strat render` to draw the plan headless.
+    """
+    from stratcli.render import view_plan
+
+    _require("--duration", duration, least=0, strict=True, unit=" s")
+    try:
+        view_plan(plan_file, duration=duration, loop=loop)
+    except StratError as exc:
+        _fail(exc)
 
 
 def _makes_breaks(makes: object, breaks: object) -> str:

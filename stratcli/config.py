@@ -31,7 +31,8 @@ class PlannerConfig(BaseModel):
     object_weight: float = Field(
         1.0,
         gt=0,
-        description="weight of passive coordinates in the metric (nodes, steps, projections)",
+        description="weight of passive coordinates in the metric (nodes, steps, projections);"
+        " a rotation is also scaled by the object's radius",
     )
     cutoff: float = Field(0.1, gt=0, description="distance queries beyond this gap are skipped [m]")
     candidate_spread: float = Field(

@@ -1,4 +1,14 @@
-"""Crash-safe file writes: whole files by atomic rename, JSONL records by single appends."""
+"""Crash-safe file writes: whole files by atomic rename, JSONL records by single appends.
+
+A process killed outright (SIGKILL, out of memory, power loss) between creating a
+temporary file and renaming it leaves that temporary file behind, and nothing else: the
+target keeps its old content or has its new one. Temporary files are always named
+`.<target name>.<random>.tmp` in the target's folder (`is_temp_file` tells them); no
+stratcli command reads them, no `*.json` / `*.jsonl` / `*.xml` pattern matches them, and
+they may be deleted whenever no stratcli process is writing to that folder. They are not
+removed automatically: benchmark workers write the same model file side by side, and one
+must not delete another's temporary file before its rename.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +19,16 @@ from pathlib import Path
 
 from stratcli.errors import StratError
 
-__all__ = ["atomic_write_text", "atomic_write_bytes", "append_line_atomic", "check_writable"]
+__all__ = [
+    "atomic_write_text",
+    "atomic_write_bytes",
+    "append_line_atomic",
+    "check_writable",
+    "is_temp_file",
+]
+
+_TEMP_PREFIX = "."
+_TEMP_SUFFIX = ".tmp"
 
 # mkstemp creates files with mode 0600; a written file should get the usual mode instead.
 # The umask can only be read by setting it, so read it once, at import.
@@ -23,7 +42,8 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
     The bytes go to a temporary file in the target's directory, are flushed and fsynced,
     and the temporary file is renamed onto the target (`os.replace`, atomic on POSIX).
     Parent directories are created. On any failure the temporary file is removed and the
-    target is left as it was.
+    target is left as it was; only a kill that runs no cleanup leaves the temporary file
+    (`.<name>.<random>.tmp`, see `is_temp_file`).
 
     Args:
         path: The file to write.
@@ -31,7 +51,9 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    fd, tmp_name = tempfile.mkstemp(
+        prefix=f"{_TEMP_PREFIX}{target.name}.", suffix=_TEMP_SUFFIX, dir=target.parent
+    )
     try:
         with os.fdopen(fd, "wb") as f:
             os.fchmod(f.fileno(), 0o666 & ~_UMASK)
@@ -85,6 +107,22 @@ def append_line_atomic(path: str | os.PathLike[str], line: str) -> None:
         os.fsync(fd)
     finally:
         os.close(fd)
+
+
+def is_temp_file(path: str | os.PathLike[str]) -> bool:
+    """True for the name of a temporary file of `atomic_write_bytes` (`.<name>.<random>.tmp`).
+
+    Such a file is left only by a writer killed before its rename; it is never a result.
+
+    Args:
+        path: A file path; only its name is looked at.
+    """
+    name = Path(path).name
+    return (
+        name.startswith(_TEMP_PREFIX)
+        and name.endswith(_TEMP_SUFFIX)
+        and len(name) > len(_TEMP_PREFIX) + len(_TEMP_SUFFIX) + 1
+    )
 
 
 def check_writable(

@@ -1,9 +1,10 @@
 """The hybrid path as a file: waypoints with their strata, the pairs, the goal, and stats.
 
-A plan is one JSON document (`format: "stratcli-plan/1"`) saved next to the standalone
+A plan is one JSON document (`format: "stratcli-plan/2"`) saved next to the standalone
 MJCF of the scene it was planned in, so that `strat check` can re-verify it from the two
 files alone. Serialisation is deterministic: the same `Plan` gives byte-identical files
-(fixed key order, floats as Python `repr`, mapping keys sorted, no timestamps).
+(fixed key order, floats as Python `repr`, mapping keys sorted, no timestamps and no
+wall-clock measurement: the planning time stays in memory, on `PlanResult.stats`).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "PLAN_FORMAT",
+    "READABLE_FORMATS",
     "MOVES",
     "STATUSES",
     "Waypoint",
@@ -40,7 +42,11 @@ __all__ = [
     "relative_posix",
 ]
 
-PLAN_FORMAT = "stratcli-plan/1"
+PLAN_FORMAT = "stratcli-plan/2"
+# Version 1 is version 2 plus `stats.planning_time_s`, a wall-clock time that made two runs
+# of one seed differ; its files still read (the time is dropped) so that older results check.
+_FORMAT_1 = "stratcli-plan/1"
+READABLE_FORMATS = (PLAN_FORMAT, _FORMAT_1)
 MOVES = ("start", "free", "within", "make", "break")  # "start" only for waypoint 0
 STATUSES = ("solved", "time_limit", "node_limit", "failed")
 
@@ -433,9 +439,12 @@ class GoalRecord:
 
 @dataclass(frozen=True)
 class Stats:
-    """What the search did. Counts are over the returned path unless said otherwise."""
+    """What the search did. Counts are over the returned path unless said otherwise.
 
-    planning_time_s: float = 0.0  # wall time of the search [s]
+    Only what the seed determines is here; the planning time, a wall-clock measurement,
+    is not (it is `PlanResult.stats.planning_time_s`), so a plan file is reproducible.
+    """
+
     makes: int = 0  # contacts made along the path (sum of |A_k minus A_k-1|)
     breaks: int = 0  # contacts broken along the path (sum of |A_k-1 minus A_k|)
     nodes: int = 0  # nodes of the tree
@@ -446,9 +455,10 @@ class Stats:
     goal_distance: float = 0.0  # goal error of the last waypoint; 0 when solved
 
     _KEYS = (
-        "planning_time_s", "makes", "breaks", "nodes", "path_length", "strata_visited",
-        "extensions", "rejected_projections", "goal_distance",
+        "makes", "breaks", "nodes", "path_length", "strata_visited", "extensions",
+        "rejected_projections", "goal_distance",
     )  # fmt: skip
+    _KEYS_1 = ("planning_time_s", *_KEYS)  # the stats of a stratcli-plan/1 file
     _INTS = frozenset(
         ("makes", "breaks", "nodes", "strata_visited", "extensions", "rejected_projections")
     )
@@ -461,9 +471,17 @@ class Stats:
         }
 
     @classmethod
-    def from_dict(cls, d: Any, where: str = "stats") -> Self:
-        """Read the stats; raises PlanError naming the offending key."""
-        d = _object(d, where, cls._KEYS)
+    def from_dict(cls, d: Any, where: str = "stats", *, version: str = PLAN_FORMAT) -> Self:
+        """Read the stats of a plan of format `version`; raises PlanError naming the offending key.
+
+        A stratcli-plan/1 object must hold `planning_time_s` too; its value is checked
+        and dropped.
+        """
+        if version == _FORMAT_1:
+            d = _object(d, where, cls._KEYS_1)
+            _float(d["planning_time_s"], _join(where, "planning_time_s"))
+        else:
+            d = _object(d, where, cls._KEYS)
         values: dict[str, Any] = {
             k: (_int if k in cls._INTS else _float)(d[k], _join(where, k)) for k in cls._KEYS
         }
@@ -475,7 +493,8 @@ class Plan:
     """A planning result as saved: enough to re-check it against its model file alone.
 
     Attributes:
-        format: Format version, always `PLAN_FORMAT`.
+        format: Format version, always `PLAN_FORMAT` (a stratcli-plan/1 file reads as a
+            plan of this version: all it loses is the planning time).
         task: Path of the task YAML, relative to the plan file's directory (posix).
         task_name: The task's name.
         model: Path of the standalone MJCF, relative to the plan file's directory (posix).
@@ -544,16 +563,21 @@ class Plan:
         """Read a plan; raises PlanError naming the offending key.
 
         The format version is checked before anything else, so a plan of another version
-        is reported as such rather than as a list of missing keys.
+        is reported as such rather than as a list of missing keys. A stratcli-plan/1 plan
+        reads as a plan of `PLAN_FORMAT`; saving it again writes the current version.
         """
-        if isinstance(d, Mapping) and "format" in d and d["format"] != PLAN_FORMAT:
-            raise PlanError(f"its format is {d['format']!r}, this stratcli reads {PLAN_FORMAT!r}")
+        if isinstance(d, Mapping) and "format" in d and d["format"] not in READABLE_FORMATS:
+            raise PlanError(
+                f"its format is {d['format']!r}, this stratcli reads {PLAN_FORMAT!r} "
+                f"(and the older {_FORMAT_1!r})"
+            )
         d = _object(d, "", cls._KEYS)
+        version = _str(d["format"], "format")
         locked = d["locked_joints"]
         if not isinstance(locked, Mapping):
             raise PlanError(f"'locked_joints' must be an object, got {type(locked).__name__}")
         return cls(
-            format=_str(d["format"], "format"),
+            format=PLAN_FORMAT,
             task=_str(d["task"], "task"),
             task_name=_str(d["task_name"], "task_name"),
             model=_str(d["model"], "model"),
@@ -561,7 +585,7 @@ class Plan:
             solved=_bool(d["solved"], "solved"),
             status=_str(d["status"], "status"),
             message=_str(d["message"], "message"),
-            stats=Stats.from_dict(d["stats"]),
+            stats=Stats.from_dict(d["stats"], version=version),
             passive_joints=_strs(d["passive_joints"], "passive_joints"),
             locked_joints={str(k): _float(v, f"locked_joints.{k}") for k, v in locked.items()},
             min_contacts=_int(d["min_contacts"], "min_contacts"),
@@ -660,6 +684,6 @@ def load_plan(path: str | os.PathLike[str]) -> Plan:
     try:
         return Plan.from_dict(data)
     except PlanError as e:
-        raise PlanError(
-            f"Plan file {plan_path} is not a readable {PLAN_FORMAT} plan: {e}."
-        ) from None
+        version = data.get("format") if isinstance(data, dict) else None
+        version = version if version in READABLE_FORMATS else PLAN_FORMAT
+        raise PlanError(f"Plan file {plan_path} is not a readable {version} plan: {e}.") from None

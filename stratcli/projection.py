@@ -117,7 +117,11 @@ class Projector:
         for _ in range(8):
             if near:
                 phi_mid = self.evaluate(self.clip(geo.integrate(q, 0.5 * scale * dq)))
-                mid_bad = (apart & (phi_mid <= 0.5 * tol)) | (contact & (phi_mid < -0.6 * tol))
+                # only a midpoint deeper than the start counts (a projection may start
+                # inside and come out)
+                mid_bad = (phi_mid < phi) & (
+                    (apart & (phi_mid <= 0.5 * tol)) | (contact & (phi_mid < -0.6 * tol))
+                )
                 if mid_bad.any():
                     scale *= 0.5
                     continue
@@ -167,7 +171,8 @@ class Projector:
             return True
         dq = self.geo.difference(q0, q1)
         phi = self.evaluate(self.geo.integrate(q0, 0.5 * dq))
-        ok = not np.any((self.apart & (phi <= 0.5 * tol)) | (self.contact & (phi < -0.6 * tol)))
+        bad = (self.apart & (phi <= 0.5 * tol)) | (self.contact & (phi < -0.6 * tol))
+        ok = not np.any(bad & (phi < phi0))
         self.evaluate(q1)
         return ok
 

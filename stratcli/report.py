@@ -43,6 +43,8 @@ __all__ = [
     "plot_times",
     "write_figures",
     "Figures",
+    "STORYBOARD_FRAMES",
+    "STORYBOARD_PX",
 ]
 
 PAPER_SOURCE = (
@@ -629,11 +631,27 @@ class Figures:
     skipped: list[str]
 
 
-def write_figures(rows: Sequence[Row], results_dir: str | os.PathLike[str]) -> Figures:
-    """Write `walk_<task>` (of the median plan) and `times_<task>` as PNG and SVG.
+STORYBOARD_FRAMES = 6  # frames of `storyboard_<task>.png`
+STORYBOARD_PX = (400, 300)  # width and height of each of its frames [px]
 
-    A task with no solved trial, or whose median plan cannot be read, gets no walk figure;
-    the reason is returned rather than raised, so one bad plan does not stop the report.
+
+def write_figures(
+    rows: Sequence[Row], results_dir: str | os.PathLike[str], *, storyboards: bool = True
+) -> Figures:
+    """Write `walk_<task>` (of the median plan) and `times_<task>` as PNG and SVG, and
+    `storyboard_<task>.png`, the median plan rendered frame by frame (see
+    `stratcli.render.render_storyboard`).
+
+    A task with no solved trial, or whose median plan cannot be read, gets no walk figure
+    and no storyboard; nor does any task where no OpenGL backend renders, or where the
+    plan's model cannot be loaded (a Franka plan needs the mesh files written beside it).
+    The reason is returned rather than raised, so one bad plan does not stop the report.
+
+    Args:
+        rows: The table's rows.
+        results_dir: The results root; figures go to its `figures/` folder.
+        storyboards: Render the storyboards (the slowest figures, and the only ones that
+            need OpenGL).
     """
     root = Path(results_dir)
     fig_dir = root / "figures"
@@ -643,11 +661,25 @@ def write_figures(rows: Sequence[Row], results_dir: str | os.PathLike[str]) -> F
         plan = median_plan(r, root)
         if plan is None:
             skipped.append(f"walk_{r.task}: no solved trial names a plan")
+            if storyboards:
+                skipped.append(f"storyboard_{r.task}: no solved trial names a plan")
         else:
             try:
                 written += plot_walk(plan, fig_dir / f"walk_{r.task}.png", svg=True)
             except StratError as exc:
                 skipped.append(f"walk_{r.task}: {exc}")
+            if storyboards:
+                from stratcli.render import render_storyboard
+
+                try:
+                    out = fig_dir / f"storyboard_{r.task}.png"
+                    width, height = STORYBOARD_PX
+                    done = render_storyboard(
+                        plan, out, frames=STORYBOARD_FRAMES, width=width, height=height
+                    )
+                    written.append(done.path)
+                except StratError as exc:
+                    skipped.append(f"storyboard_{r.task}: {exc}")
         times = plot_times(r, fig_dir / f"times_{r.task}.png", svg=True)
         if times:
             written += times

@@ -26,6 +26,11 @@ class Outcome:
     plan: Plan
     path: Path | None
 
+    @property
+    def planning_time_s(self) -> float:
+        """Wall time of the search [s]; measured, so kept here and not in the plan file."""
+        return self.result.stats.planning_time_s
+
 
 def default_plan_path(scene: Scene, seed: int, root: Path | None = None) -> Path:
     """results/<task>/plans/seed<NNNN>.json (under `root`, default the working directory)."""
@@ -90,7 +95,12 @@ def plan_scene(
 
 
 def to_plan(scene: Scene, result: PlanResult, *, seed: int, plan_path: Path) -> Plan:
-    """The plan record of a result, with paths relative to where it will be written."""
+    """The plan record of a result, with paths relative to where it will be written.
+
+    Everything in it follows from the scene, the seed and the path, so one seed gives one
+    file, as long as the search was not cut by its time limit; the planning time is left
+    on `result.stats`.
+    """
     pairs = scene.pairs
     st = result.stats
     model_name = f"{scene.name}.xml"
@@ -114,8 +124,7 @@ def to_plan(scene: Scene, result: PlanResult, *, seed: int, plan_path: Path) -> 
         solved=result.solved,
         status=result.status.value,
         message=result.status.message,
-        stats=Stats(
-            planning_time_s=st.planning_time_s,
+        stats=Stats(  # no planning time: a plan file holds no wall-clock measurement
             makes=st.makes,
             breaks=st.breaks,
             nodes=st.nodes,

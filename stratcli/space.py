@@ -328,6 +328,8 @@ class StratifiedSpace:
         # other point of the robot body may be the nearest one there), lifting the robot
         # off any apart body it reached on the way (a finger low on a face meets the table)
         q = self._settle(q, pair)
+        if q is None:
+            return None
         pr = self.proj.project(
             q, (pair,), (), self.robot_cols, step_cap=0.05, max_iter=15, through=True
         )
@@ -364,15 +366,16 @@ class StratifiedSpace:
             q = self.proj.clip(geo.integrate(q, dq))
         return None
 
-    def _settle(self, q: np.ndarray, pair: int, iters: int = 12) -> np.ndarray:
+    def _settle(self, q: np.ndarray, pair: int, iters: int = 12) -> np.ndarray | None:
         """Newton steps over the robot's columns holding `pair` at the contact offset,
         every apart pair closer than a margin at that margin and every other contact pair
-        that has sunk in at the contact offset (least W-norm, capped)."""
+        that has sunk in at the contact offset (least W-norm, capped). None when it is
+        still far off after a few steps."""
         cols = self.robot_cols
         winv = 1.0 / self.weights[cols]
         margin = 4.0 * self.contact_tol
         apart = ~np.array([p.contact for p in self.pairs])
-        for _ in range(iters):
+        for it in range(iters):
             phi = self.proj.evaluate(q)
             close = np.flatnonzero(apart & (phi < margin)).tolist()
             deep = np.flatnonzero(~apart & (phi < 0.0)).tolist()  # other contacts sunk in
@@ -381,8 +384,11 @@ class StratifiedSpace:
             h = [phi[pair] - self.offset] + [
                 phi[j] - (self.offset if j in deep else margin) for j in close
             ]
-            if max(abs(v) for v in h) < 1e-6:
+            worst = max(abs(v) for v in h)
+            if worst < 1e-6:
                 break
+            if it >= 4 and worst > 5.0 * self.contact_tol:
+                return None  # not closing in: a placement is cheap to give up
             J = np.array([self.geo.gradient(i)[cols] for i in [pair, *close]])
             JW = J * winv
             try:

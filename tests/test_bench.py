@@ -14,6 +14,7 @@ import re
 import shutil
 import signal
 import statistics
+import sys
 import threading
 import time
 from pathlib import Path
@@ -24,9 +25,10 @@ import yaml
 from typer.testing import CliRunner
 
 from stratcli import __version__
-from stratcli.bench import read_trials, run_bench, summarize, trials_path
+from stratcli.bench import check_backend, read_trials, run_bench, summarize, trials_path
 from stratcli.check import check_plan
 from stratcli.cli import app
+from stratcli.errors import StratError
 
 ROOT = Path(__file__).resolve().parents[1]
 TASKS = ROOT / "tasks"
@@ -476,6 +478,46 @@ def test_bench_command_out_under_a_file(tmp_path: Path) -> None:
     result = CliRunner(env=ENV).invoke(app, ["bench", POINT2D, "--trials", "1", "--out", str(out)])
     assert result.exit_code == 2, result.output
     assert "is a file, not a folder" in " ".join(result.output.split())
+
+
+# ---------------------------------------------------------------------------------------
+# Backends (the Ray backend itself runs in tests/test_ray.py)
+
+
+def test_an_unknown_backend_is_refused() -> None:
+    with pytest.raises(StratError, match=r"--backend must be one of local, ray, found 'slurm'"):
+        check_backend("slurm")
+    with pytest.raises(StratError, match="--address auto names a Ray cluster, which only"):
+        check_backend("local", "auto")
+
+
+def test_ray_backend_without_ray_says_how_to_install_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` raises ImportError
+    with pytest.raises(StratError, match=r"pip install 'stratcli\[ray\]'"):
+        check_backend("ray")
+    out = tmp_path / "r"
+    with pytest.raises(StratError, match="--backend ray needs Ray"):
+        run_bench([("point2d", POINT2D)], trials=1, workers=1, out_dir=out, backend="ray")
+    assert not out.exists()  # refused before anything ran
+    result = CliRunner(env=ENV).invoke(
+        app, ["bench", POINT2D, "--trials", "1", "--backend", "ray", "--out", str(out)]
+    )
+    assert result.exit_code == 2, result.output
+    text = " ".join(result.output.split())
+    assert text.startswith("error: --backend ray needs Ray") and "stratcli[ray]" in text, text
+    assert "Traceback" not in result.output and not out.exists()
+
+
+def test_bench_command_refuses_an_unknown_backend(tmp_path: Path) -> None:
+    out = tmp_path / "r"
+    result = CliRunner(env=ENV).invoke(
+        app, ["bench", POINT2D, "--trials", "1", "--backend", "slurm", "--out", str(out)]
+    )
+    assert result.exit_code == 2, result.output
+    assert " ".join(result.output.split()).startswith("error: --backend must be one of local, ray")
+    assert not out.exists()
 
 
 @pytest.mark.parametrize(

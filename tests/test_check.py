@@ -1,9 +1,11 @@
-"""Tests of `strat check`: hand-built plans on tiny models, one per violation kind."""
+"""Tests of `strat check`: hand-built plans on tiny models, one per violation kind, and
+every plan kept in results/."""
 
 from __future__ import annotations
 
 import dataclasses
 import itertools
+import json
 import math
 from pathlib import Path
 from typing import Any
@@ -22,6 +24,8 @@ from stratcli.plan import (
     SE2GoalRecord,
     Stats,
     Waypoint,
+    load_plan,
+    plan_model_path,
     save_plan,
 )
 
@@ -438,3 +442,49 @@ def test_only_the_first_50_violations_are_kept(tmp_path: Path) -> None:
     assert report.violation_count == 60 and len(report.violations) == 50
     assert report.violations[0].startswith("waypoint 1: unknown move 'hop'")
     assert "60 violation(s)" in report.summary()
+
+
+# --- every plan in results/ ------------------------------------------------------------------
+
+RESULTS = Path(__file__).resolve().parents[1] / "results"
+RESULT_PLANS = sorted(RESULTS.glob("*/plans/*.json"))
+# Plans in results/ known not to check, with the one violation each has. The T-block's
+# plans are not committed (their model needs Menagerie's meshes); where `strat bench`
+# wrote them, seed 5's path to its closest node dips 1.04 mm into a finger at one
+# midpoint, against the 1 mm tolerance (results/README.md says so too).
+KNOWN_VIOLATIONS = {
+    "tblock/plans/seed0005.json": "midpoint of waypoints 255-256: pair "
+    "'push_finger:left_finger/tblock' penetrates: gap -0.00103629 m",
+}
+
+
+@pytest.mark.parametrize("path", RESULT_PLANS, ids=lambda p: p.relative_to(RESULTS).as_posix())
+def test_every_plan_in_results_checks(path: Path) -> None:
+    try:
+        report = check_plan(path)
+    except PlanError as e:
+        if "does not compile" not in str(e):
+            raise
+        pytest.skip(f"its model does not load here (e.g. mesh files it needs are absent): {e}")
+    known = KNOWN_VIOLATIONS.get(path.relative_to(RESULTS).as_posix())
+    if known is None:
+        assert report.ok, report.violations[:5]
+    else:
+        assert len(report.violations) == 1, report.violations[:5]
+        assert report.violations[0].startswith(known), report.violations[0]
+    assert report.checked_waypoints == len(load_plan(path).waypoints) > 0
+
+
+def test_results_keep_the_plan_of_every_trial_with_its_model() -> None:
+    # what the test above checks is every plan a benchmark wrote, not a subset
+    assert RESULT_PLANS, f"no plans under {RESULTS}"
+    for trials in sorted(RESULTS.glob("*/trials.jsonl")):
+        if not (trials.parent / "plans").is_dir():
+            continue  # plans not kept here (the T-block's are not committed)
+        for line in trials.read_text().splitlines():
+            record = json.loads(line)
+            if record.get("plan"):
+                path = RESULTS / str(record["plan"])
+                assert path in RESULT_PLANS, f"{trials}: seed {record['seed']}: no {path}"
+    for path in RESULT_PLANS:
+        assert plan_model_path(load_plan(path), path).is_file(), f"{path}: its model is missing"

@@ -22,6 +22,7 @@ import yaml
 from typer.testing import CliRunner, Result
 
 from stratcli.cli import app
+from stratcli.plan import PLAN_FORMAT
 
 ROOT = Path(__file__).resolve().parents[1]
 TASKS = ROOT / "tasks"
@@ -142,7 +143,8 @@ def test_top_level_help_lists_every_command(strat: Invoke) -> None:
     result = strat("--help")
     assert result.exit_code == 0, raw(result)
     text = flat(result)
-    for command in ("plan", "check", "tasks", "inspect", "bench"):
+    for command in ("plan", "check", "tasks", "inspect", "bench", "report", "walk", "render",
+                    "view"):  # fmt: skip
         assert command in text
 
 
@@ -151,8 +153,16 @@ HELP = {
     "check": ["PLAN"],
     "tasks": ["folder"],
     "inspect": ["model", "franka_emika_panda/panda"],
-    "bench": ["TASKS", "--trials", "--workers", "--time-limit", "--seed-base", "--out", "--resume"],
-}
+    "bench": [
+        "TASKS", "--trials", "--workers", "--time-limit", "--seed-base", "--out", "--resume",
+        "--backend", "--address", "stratcli[ray]",
+    ],
+    "render": [
+        "PLAN", "--storyboard", "--video", "--frames", "--fps", "--duration", "--width",
+        "--height", "--azimuth", "--elevation", "--distance", ".mp4", ".gif", "MUJOCO_GL=egl",
+    ],
+    "view": ["PLAN", "--duration", "--loop", "display", "strat render"],
+}  # fmt: skip
 
 
 @pytest.mark.parametrize("command", list(HELP))
@@ -187,7 +197,7 @@ def test_plan_writes_plan_and_model_and_check_accepts_it(strat: Invoke, tmp_path
     assert str(out) in text
 
     data = json.loads(out.read_text())
-    assert data["format"] == "stratcli-plan/1"
+    assert data["format"] == PLAN_FORMAT
     assert data["solved"] is True and data["status"] == "solved"
     assert (out.parent / data["model"]).is_file()
     assert data["model"] == "point2d.xml"

@@ -11,7 +11,12 @@ import numpy as np
 import pytest
 
 from stratcli.errors import PlanError
-from stratcli.fileio import append_line_atomic, atomic_write_bytes, atomic_write_text
+from stratcli.fileio import (
+    append_line_atomic,
+    atomic_write_bytes,
+    atomic_write_text,
+    is_temp_file,
+)
 from stratcli.plan import (
     PLAN_FORMAT,
     BallGoalRecord,
@@ -44,11 +49,10 @@ def full_plan() -> Plan:
         status="solved",
         message="reached the goal",
         stats=Stats(
-            planning_time_s=0.1 + 0.2,
             makes=1,
             breaks=0,
             nodes=12,
-            path_length=1 / 3,
+            path_length=0.1 + 0.2,
             strata_visited=2,
             extensions=40,
             rejected_projections=5,
@@ -127,8 +131,44 @@ def test_serialisation_is_deterministic_and_ordered() -> None:
     assert list(data) == list(Plan._KEYS)
     assert data["format"] == PLAN_FORMAT
     assert list(data["locked_joints"]) == ["finger", "z"]
-    assert data["stats"]["planning_time_s"] == 0.1 + 0.2
-    assert '"planning_time_s": 0.30000000000000004' in text
+    assert data["stats"]["path_length"] == 0.1 + 0.2
+    assert '"path_length": 0.30000000000000004' in text
+    assert "planning_time" not in text  # a wall-clock time would make two runs differ
+
+
+def test_format_1_plan_with_its_planning_time_still_reads(tmp_path: Path) -> None:
+    plan = full_plan()
+    data = plan.to_dict()
+    assert data["format"] == PLAN_FORMAT == "stratcli-plan/2"
+    data["format"] = "stratcli-plan/1"
+    data["stats"] = {"planning_time_s": 0.25, **data["stats"]}  # where version 1 kept it
+    path = tmp_path / "old.json"
+    path.write_text(json.dumps(data, indent=1))
+    loaded = load_plan(path)
+    assert loaded == plan  # read as the current version; only the time is dropped
+    save_plan(loaded, tmp_path / "new.json", XML)
+    assert (tmp_path / "new.json").read_text() == dumps_plan(plan)
+
+    del data["stats"]["planning_time_s"]  # version 1 without it is not a version 1 plan
+    path.write_text(json.dumps(data))
+    with pytest.raises(
+        PlanError,
+        match=r"old\.json is not a readable stratcli-plan/1 plan: missing key "
+        r"'stats\.planning_time_s'",
+    ):
+        load_plan(path)
+
+
+def test_format_2_plan_with_a_planning_time_is_refused(tmp_path: Path) -> None:
+    data = full_plan().to_dict()
+    data["stats"]["planning_time_s"] = 0.25
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(
+        PlanError,
+        match=r"not a readable stratcli-plan/2 plan: unknown key 'stats\.planning_time_s'",
+    ):
+        load_plan(path)
 
 
 def test_save_writes_assets_and_skips_identical_ones(tmp_path: Path) -> None:
@@ -199,7 +239,11 @@ def test_wrong_format_is_a_plan_error(tmp_path: Path) -> None:
     data["format"] = "stratcli-plan/0"
     del data["waypoints"]  # the version is reported, not the missing key
     path.write_text(json.dumps(data))
-    with pytest.raises(PlanError, match=r"format is 'stratcli-plan/0', this stratcli reads"):
+    with pytest.raises(
+        PlanError,
+        match=r"format is 'stratcli-plan/0', this stratcli reads 'stratcli-plan/2' \(and the "
+        r"older 'stratcli-plan/1'\)",
+    ):
         load_plan(path)
 
 
@@ -262,6 +306,31 @@ def test_atomic_write_failure_keeps_the_target_and_removes_the_temp(
         atomic_write_bytes(path, b"new")
     assert path.read_bytes() == b"old"
     assert os.listdir(tmp_path) == ["f.bin"]
+
+
+def test_a_killed_atomic_write_leaves_only_a_named_temp_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    path = tmp_path / "plan.json"
+    atomic_write_bytes(path, b"old")
+
+    class Killed(BaseException):  # stands in for SIGKILL: the cleanup must not run
+        pass
+
+    def killed(*args: object) -> None:
+        raise Killed
+
+    monkeypatch.setattr(os, "replace", killed)
+    monkeypatch.setattr(os, "unlink", killed)
+    with pytest.raises(Killed):
+        atomic_write_bytes(path, b"new")
+    monkeypatch.undo()
+    assert path.read_bytes() == b"old"
+    (left,) = (p for p in tmp_path.iterdir() if p != path)
+    assert left.name.startswith(".plan.json.") and left.name.endswith(".tmp")
+    assert is_temp_file(left) and not is_temp_file(path)
+    assert not is_temp_file(tmp_path / ".hidden") and not is_temp_file(tmp_path / "a.tmp")
+    assert list(tmp_path.glob("*.json")) == [path]
 
 
 def test_append_line_atomic(tmp_path: Path) -> None:

@@ -2,20 +2,23 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from stratcli.check import check_plan
-from stratcli.plan import dumps_plan
 from stratcli.planner import Planner, walk_counts
 from stratcli.scene import load_scene
-from stratcli.solve import plan_scene, plan_task, to_plan
+from stratcli.solve import plan_scene, plan_task
 from stratcli.space import StratifiedSpace
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
 SEEDS = range(10)
+STRAT = Path(sys.executable).parent / "strat"
 
 
 @pytest.mark.parametrize("task", ["point2d", "planar_push"])
@@ -56,16 +59,37 @@ def test_planar_push_moves_the_block_only_in_contact() -> None:
     assert makes >= 1 and strata >= 2
 
 
-def test_same_seed_same_plan(tmp_path: Path) -> None:
-    scene = load_scene(TASKS / "planar_push.yaml")
-    texts = []
-    for _ in range(2):
-        r = plan_scene(scene, seed=3, time_limit=60.0)
-        plan = to_plan(scene, r, seed=3, plan_path=tmp_path / "p.json")
-        d = plan.to_dict()
-        d["stats"]["planning_time_s"] = 0.0  # the one field that is a measurement
-        texts.append(dumps_plan(type(plan).from_dict(d)))
-    assert texts[0] == texts[1]
+@pytest.mark.parametrize(("task", "seed"), [("point2d", 0), ("planar_push", 8)])
+def test_same_seed_same_plan_file(task: str, seed: int, tmp_path: Path) -> None:
+    """Two `strat plan` processes and one in-process run write byte-identical files.
+
+    Only a search that ends before its time limit is reproducible, the limit being wall
+    time, so each run must solve (planar_push seed 8 took under 1 s at commit 9551c6f; the
+    limit of 20 s only bounds how long a failing run takes).
+    """
+    task_file = TASKS / f"{task}.yaml"
+    outs = [tmp_path / run / "plan.json" for run in ("a", "b", "c")]
+    for out in outs[:2]:
+        done = subprocess.run(
+            [str(STRAT), "plan", str(task_file), "--seed", str(seed), "--out", str(out)]
+            + ["--time-limit", "20"],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            env={**os.environ, "COLUMNS": "200", "NO_COLOR": "1"},
+        )
+        assert done.returncode == 0, done.stdout + done.stderr  # 0: solved, not cut short
+        assert "planning time" in done.stdout  # the time is still shown, just not saved
+    outcome = plan_task(task_file, seed=seed, out=outs[2], time_limit=20.0)
+    assert outcome.result.solved and outcome.planning_time_s > 0
+    first = outs[0].read_bytes()
+    assert b"planning_time" not in first
+    for out in outs:
+        assert out.read_bytes() == first, f"{out} differs from {outs[0]}"
+        assert (out.parent / f"{task}.xml").read_bytes() == (
+            outs[0].parent / f"{task}.xml"
+        ).read_bytes()
+        assert sorted(p.name for p in out.parent.iterdir()) == sorted(["plan.json", f"{task}.xml"])
 
 
 def test_every_node_lies_on_its_stratum() -> None:

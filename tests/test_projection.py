@@ -76,8 +76,16 @@ def pair_spec(model: mujoco.MjModel, body1: str, body2: str, *, contact: bool = 
     ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in (body1, body2)]
     geoms = [tuple(int(g) for g in np.flatnonzero(model.geom_bodyid == b)) for b in ids]
     return PairSpec(
-        name=f"{body1}/{body2}", body1=body1, body2=body2, body1_id=ids[0], body2_id=ids[1],
-        geoms1=(), geoms2=(), geom_ids1=geoms[0], geom_ids2=geoms[1], contact=contact,
+        name=f"{body1}/{body2}",
+        body1=body1,
+        body2=body2,
+        body1_id=ids[0],
+        body2_id=ids[1],
+        geoms1=(),
+        geoms2=(),
+        geom_ids1=geoms[0],
+        geom_ids2=geoms[1],
+        contact=contact,
     )
 
 
@@ -86,8 +94,13 @@ def projector(xml: str, pairs: list[tuple[str, str]], *, cutoff: float = 1.0) ->
     specs = [pair_spec(m, a, b) for a, b in pairs]
     geo = Geometry(m, specs, cutoff=cutoff)
     return Projector(
-        geo, specs, contact_tol=1e-3, offset=5e-4,
-        lower=np.full(m.nq, -np.inf), upper=np.full(m.nq, np.inf), winv=np.ones(m.nv),
+        geo,
+        specs,
+        contact_tol=1e-3,
+        offset=5e-4,
+        lower=np.full(m.nq, -np.inf),
+        upper=np.full(m.nq, np.inf),
+        winv=np.ones(m.nv),
     )
 
 
@@ -331,13 +344,9 @@ def test_uncapped_projection_does_not_tunnel_through_an_apart_pair(push: Stratif
     assert not pr.converged and pr.reason == "apart"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="Projector.advance (projection.py, the loop in advance) evaluates gaps only at "
-    "q + scale*dq, so a 10 cm step from 3 mm before the 4 cm obstacle lands past it with a "
-    "positive gap and is accepted (reason '')",
-)
 def test_advance_does_not_jump_over_an_apart_pair(push: StratifiedSpace) -> None:
+    """A 10 cm step from 3 mm before a 4 cm obstacle: its end is free, its midpoint is not
+    (advance checks the midpoint of a step that starts near a surface)."""
     proj = push.proj
     q = np.array([0.18 - 0.015 - 0.003, 0.0, 0.4, 0.0, 0.0])
     phi = proj.evaluate(q)
@@ -354,8 +363,13 @@ def test_record_anchors_only_for_sticking_active_pairs(point2d: StratifiedSpace)
     pairs = [replace(floor, stick=True), wall]
     geo = Geometry(scene.model, pairs, cutoff=scene.planner.cutoff)
     proj = Projector(
-        geo, pairs, contact_tol=1e-3, offset=5e-4,
-        lower=point2d.lower, upper=point2d.upper, winv=np.ones(2),
+        geo,
+        pairs,
+        contact_tol=1e-3,
+        offset=5e-4,
+        lower=point2d.lower,
+        upper=point2d.upper,
+        winv=np.ones(2),
     )
     q = np.array([0.9495, 0.0505])
     pr = proj.project(q, (0, 1), (), np.arange(2))
@@ -363,8 +377,11 @@ def test_record_anchors_only_for_sticking_active_pairs(point2d: StratifiedSpace)
     assert [a.pair for a in pr.anchors] == [0]
     a = pr.anchors[0]
     proj.evaluate(pr.q)
-    np.testing.assert_allclose(geo.to_world(int(geo.body1[0]), a.local1),
-                               geo.to_world(int(geo.body2[0]), a.local2), atol=1e-12)
+    np.testing.assert_allclose(
+        geo.to_world(int(geo.body1[0]), a.local1),
+        geo.to_world(int(geo.body2[0]), a.local2),
+        atol=1e-12,
+    )
     # the midpoint of the witness points, half the held gap below the robot
     np.testing.assert_allclose(a.local1, [0.0, -0.05 - 0.5 * proj.offset, 0.0], atol=1e-9)
     # anchors of pairs no longer active are dropped, existing ones kept as they are

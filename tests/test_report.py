@@ -13,18 +13,23 @@ import json
 import re
 import shutil
 import statistics
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner, Result
 
+from stratcli import render
 from stratcli.bench import read_trials, run_bench, summarize
 from stratcli.cli import app
 from stratcli.errors import PlanError, StratError
 from stratcli.plan import load_plan
+from stratcli.render import gl_backend, render_storyboard
 from stratcli.report import (
     COLUMNS,
     PAPER,
+    STORYBOARD_FRAMES,
+    STORYBOARD_PX,
     build_table,
     format_time,
     median_plan,
@@ -208,19 +213,92 @@ def test_plot_walk_of_an_unreadable_plan(tmp_path: Path) -> None:
     assert not (tmp_path / "w.png").exists()
 
 
+def gl_or_none() -> str | None:
+    """The OpenGL backend storyboards are drawn with here, or None where none renders."""
+    try:
+        return gl_backend()
+    except StratError:
+        return None
+
+
+@pytest.fixture
+def no_gl(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
+    """A machine where neither EGL nor OSMesa renders."""
+    monkeypatch.delenv("MUJOCO_GL", raising=False)
+    monkeypatch.setattr(render.platform, "system", lambda: "Linux")
+    monkeypatch.setattr(render, "_probe", lambda backend: f"no {backend} here")
+    render._choose_backend.cache_clear()
+    yield
+    render._choose_backend.cache_clear()
+
+
 def test_write_figures(results: Path, tmp_path: Path) -> None:
     folder = copy_results(results, tmp_path / "res")
     figs = write_figures(build_table(folder), folder)
     names = sorted(p.name for p in figs.written)
-    assert names == sorted(
-        f"{kind}_point2d.{ext}" for kind in ("walk", "times") for ext in ("png", "svg")
-    )
+    expected = [f"{kind}_point2d.{ext}" for kind in ("walk", "times") for ext in ("png", "svg")]
+    if gl_or_none() is not None:
+        expected.append("storyboard_point2d.png")
+    else:
+        assert any(s.startswith("storyboard_point2d: cannot render") for s in figs.skipped)
+    assert names == sorted(expected)
     for p in figs.written:
         assert p.parent == folder / "figures"
         if p.suffix == ".png":
             assert p.read_bytes().startswith(PNG_MAGIC)
     assert any(s.startswith("walk_broken:") for s in figs.skipped)
     assert any(s.startswith("times_broken:") for s in figs.skipped)
+    assert any(s.startswith("storyboard_broken: no solved trial") for s in figs.skipped)
+
+
+def test_storyboard_figure_is_the_median_plan_rendered(results: Path, tmp_path: Path) -> None:
+    if gl_or_none() is None:
+        pytest.skip("no OpenGL backend renders here, so no storyboard is drawn")
+    from PIL import Image
+
+    folder = copy_results(results, tmp_path / "res")
+    rows = build_table(folder)
+    write_figures(rows, folder)
+    (row,) = [r for r in rows if r.task == "point2d"]
+    plan = median_plan(row, folder)
+    assert plan is not None
+    width, height = STORYBOARD_PX
+    want = render_storyboard(
+        plan, tmp_path / "again.png", frames=STORYBOARD_FRAMES, width=width, height=height
+    )
+    got = Image.open(folder / "figures" / "storyboard_point2d.png")
+    assert got.size == (want.width, want.height) and want.height == height
+    assert got.tobytes() == Image.open(want.path).tobytes()  # the same pixels
+
+
+def test_write_figures_without_gl_leaves_the_storyboards_out(
+    results: Path, tmp_path: Path, no_gl: None
+) -> None:
+    folder = copy_results(results, tmp_path / "res")
+    figs = write_figures(build_table(folder), folder)
+    assert not (folder / "figures" / "storyboard_point2d.png").exists()
+    assert (folder / "figures" / "walk_point2d.png").is_file()
+    (note,) = [s for s in figs.skipped if s.startswith("storyboard_point2d:")]
+    assert "cannot render offscreen: no OpenGL backend works here" in note
+
+
+def test_write_figures_storyboard_of_a_plan_whose_model_is_gone(
+    results: Path, tmp_path: Path
+) -> None:
+    folder = copy_results(results, tmp_path / "res")
+    for model in (folder / "point2d" / "plans").glob("*.xml"):
+        model.unlink()
+    figs = write_figures(build_table(folder), folder)
+    (note,) = [s for s in figs.skipped if s.startswith("storyboard_point2d:")]
+    assert "The model file" in note and "does not exist" in note
+    assert (folder / "figures" / "walk_point2d.png").is_file()  # the walk needs no model
+
+
+def test_write_figures_can_leave_storyboards_out(results: Path, tmp_path: Path) -> None:
+    folder = copy_results(results, tmp_path / "res")
+    figs = write_figures(build_table(folder), folder, storyboards=False)
+    assert not any("storyboard" in p.name for p in figs.written)
+    assert not any(s.startswith("storyboard_") for s in figs.skipped)
 
 
 def test_build_table_refuses_a_folder_without_trials(tmp_path: Path) -> None:
@@ -245,6 +323,9 @@ def test_report_command(results: Path, tmp_path: Path) -> None:
     assert (folder / "figures" / "walk_point2d.png").read_bytes().startswith(PNG_MAGIC)
     assert (folder / "figures" / "times_point2d.svg").is_file()
     assert "no figure walk_broken" in text
+    assert "no figure storyboard_broken: no solved trial names a plan" in text
+    if gl_or_none() is not None:
+        assert (folder / "figures" / "storyboard_point2d.png").read_bytes().startswith(PNG_MAGIC)
 
 
 def test_report_on_an_empty_folder(tmp_path: Path) -> None:

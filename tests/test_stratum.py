@@ -275,8 +275,13 @@ def test_same_surface_listed_twice(point2d: StratifiedSpace) -> None:
     floor = scene.pairs[0]
     geo = Geometry(scene.model, [floor, floor], cutoff=scene.planner.cutoff)
     proj = Projector(
-        geo, [floor, floor], contact_tol=point2d.contact_tol, offset=point2d.offset,
-        lower=point2d.lower, upper=point2d.upper, winv=np.ones(2),
+        geo,
+        [floor, floor],
+        contact_tol=point2d.contact_tol,
+        offset=point2d.offset,
+        lower=point2d.lower,
+        upper=point2d.upper,
+        winv=np.ones(2),
     )
     cols = np.arange(2)
     q = np.array([0.3, 0.0503])
