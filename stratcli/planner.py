@@ -109,6 +109,7 @@ class Planner:
         self.pair_tries = np.zeros(npairs)  # contact candidates tried per pair
         self.pair_hits = np.zeros(npairs)  # ... and placed (projection converged)
         self._solved_node = -1
+        self.placed: list[tuple[int, np.ndarray]] = []  # (pair, q) of contacts placed
         self.node_fails = np.zeros(cap, dtype=np.intp)  # object growths from here that failed
 
     # ------------------------------------------------------------------ tree
@@ -304,12 +305,19 @@ class Planner:
             return
         best: tuple[float, np.ndarray, tuple[int, ...]] | None = None
         for c in range(cfg.contact_candidates):
-            # half the candidates start near the node's own robot configuration, half anywhere
-            if c % 2 == 0:
+            # a third of the candidates start from a robot pose that made a contact before
+            # (its inverse kinematics starts near a posture that fits), the rest near the
+            # node's own robot pose or anywhere
+            pick = self._pick_pairs(free_support, need)
+            if c % 3 == 0 and self.placed and need == 1:
+                p_seed, q_seed = self.placed[int(rng.integers(len(self.placed)))]
+                if p_seed in free_support:
+                    pick = [p_seed]
+                q = s.with_object_of(s.perturb(rng, q_seed, 0.1 * cfg.candidate_spread), node.q)
+            elif c % 3 == 1:
                 q = s.perturb(rng, node.q, cfg.candidate_spread)
             else:
                 q = s.with_object_of(s.random_config(rng, node.q), node.q)
-            pick = self._pick_pairs(free_support, need)
             active = tuple(sorted(set(node.active) | set(pick)))
             if len(pick) == 1 and s.can_place(pick[0]):
                 # a surface point whose normal admits the motion, the robot's point on it
@@ -328,6 +336,8 @@ class Planner:
             if best is None or score > best[0]:
                 best = (score, pr.q, pr.active)
             if score > 0.0:
+                if len(self.placed) < 256:
+                    self.placed.append((pick[0], pr.q.copy()))
                 break  # the first placement whose cones admit the motion: placements cost
         if best is None or best[0] <= 0.0:
             return

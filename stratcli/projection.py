@@ -66,6 +66,7 @@ class Projector:
         self.limited = np.isfinite(lower) | np.isfinite(upper)
         self.winv = winv
         self.rejected = 0  # projections that did not converge, for the stats
+        self._any_stick = bool(np.any(self.stick))
 
     # ----------------------------------------------------------------- pieces
     def evaluate(self, q: np.ndarray) -> np.ndarray:
@@ -318,6 +319,13 @@ class Projector:
             if reason:
                 return self._fail(q, it, residual, A, anchors, reason)
             self.join(phi, A, release)
+            if self._any_stick:
+                # a sticking contact that closes on the way is pinned from there on
+                have = {a.pair for a in anchors}
+                closed = {i for i in A if self.stick[i] and i not in have}
+                closed = {i for i in closed if phi[i] <= self.contact_tol}
+                if closed:
+                    anchors = anchors + self.record_anchors(closed, ())
             if record:
                 path.append(q.copy())
         return self._fail(q, max_iter, residual, A, anchors, "diverged")

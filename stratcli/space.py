@@ -466,18 +466,19 @@ class StratifiedSpace:
         )
         if not pr.converged:
             return Segment((), "projection")
-        wps = self._relabel_path(pr.path[:-1], state, "make")
+        wps = self._relabel_path(pr.path[:-1], pr.anchors, "make")
         final = Waypoint(State(pr.q, pr.active, pr.anchors), "make")
         return Segment(wps + (final,), "contact")
 
     def _relabel_path(
-        self, path: tuple[np.ndarray, ...], state: State, move: str
+        self, path: tuple[np.ndarray, ...], held: tuple[Anchor, ...], move: str
     ) -> tuple[Waypoint, ...]:
-        """Waypoints for intermediate iterates, each labelled by its own active set."""
+        """Waypoints for intermediate iterates, each labelled by its own active set; a
+        sticking contact carries the anchor it was pinned by (recorded where it closed)."""
         out = []
         for q in path:
             s = self.state_at(q)
-            anchors = tuple(a for a in state.anchors if a.pair in s.active)
+            anchors = tuple(a for a in held if a.pair in s.active)
             out.append(Waypoint(State(q, s.active, anchors), move))
         return tuple(out)
 
@@ -652,6 +653,9 @@ class StratifiedSpace:
             if points and not self._cone_finite_ok(points):
                 self.proj.evaluate(q)
                 return Segment(tuple(wps), "cone")
+            if points and mids and not self._pieces_in_cones([q, *mids, pr.q], active):
+                self.proj.evaluate(q)
+                return Segment(tuple(wps), "cone")
             q, dist = pr.q, new_dist
             ev = "make" if len(pr.active) > len(active) else move
             wps.extend(Waypoint(State(qm, active, anchors), move) for qm in mids)
@@ -820,6 +824,18 @@ class StratifiedSpace:
             p_o = p2 if side == 2 else p1
             out.append((body, geo.to_local(body, p_o), p_o, n_in, cosa))
         return out
+
+    def _pieces_in_cones(self, qs: list[np.ndarray], active: tuple[int, ...]) -> bool:
+        """The finite cone test on each piece of a refined step, each with the contact
+        points and normals at its own start (as `strat check` takes them). Leaves the
+        geometry at the last configuration."""
+        for a, b in zip(qs, qs[1:], strict=False):
+            self.proj.evaluate(a)
+            pts = self._cone_points(self._cone_data(active))
+            self.proj.evaluate(b)
+            if pts and not self._cone_finite_ok(pts):
+                return False
+        return True
 
     def _cone_finite_ok(
         self, points: list[tuple[int, np.ndarray, np.ndarray, np.ndarray, float]]
