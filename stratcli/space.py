@@ -904,6 +904,8 @@ class StratifiedSpace:
         obj[self.object_cols] = step[self.object_cols]
         if float(np.max(np.abs(obj))) < 1e-10:
             return True  # the object stays: the robot rearranges itself
+        if not cone:
+            return False  # no held contact can push (a finger resting on top): it stays
         for _i, J, n_in, cosa, Jc in cone:
             v = J @ obj
             vn = float(np.linalg.norm(v))
