@@ -448,14 +448,9 @@ def test_only_the_first_50_violations_are_kept(tmp_path: Path) -> None:
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 RESULT_PLANS = sorted(RESULTS.glob("*/plans/*.json"))
-# Plans in results/ known not to check, with the one violation each has. The T-block's
-# plans are not committed (their model needs Menagerie's meshes); where `strat bench`
-# wrote them, seed 5's path to its closest node dips 1.04 mm into a finger at one
-# midpoint, against the 1 mm tolerance (results/README.md says so too).
-KNOWN_VIOLATIONS = {
-    "tblock/plans/seed0005.json": "midpoint of waypoints 255-256: pair "
-    "'push_finger:left_finger/tblock' penetrates: gap -0.00103629 m",
-}
+# Plans in results/ known not to check, with the one violation each has: none today (the
+# T-block's plans, not committed, are checked too where `strat bench` wrote them).
+KNOWN_VIOLATIONS: dict[str, str] = {}
 
 
 @pytest.mark.parametrize("path", RESULT_PLANS, ids=lambda p: p.relative_to(RESULTS).as_posix())
