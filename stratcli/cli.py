@@ -91,6 +91,10 @@ def plan(
     t.add_row("nodes", str(st.nodes))
     t.add_row("path length", f"{st.path_length:.3f}")
     t.add_row("waypoints", str(len(p.waypoints)))
+    kinds = ", ".join(f"{k} {v}" for k, v in st.faults.items())
+    t.add_row(
+        "rejected projections", f"{st.rejected_projections}" + (f" ({kinds})" if kinds else "")
+    )
     walk = " -> ".join(strata)
     t.add_row(
         "strata visited", f"{st.strata_visited}: {walk if len(walk) < 400 else walk[:400] + ' ...'}"

@@ -52,6 +52,7 @@ class PlanStats:
     strata_visited: int = 0
     extensions: int = 0
     rejected_projections: int = 0
+    faults: dict[str, int] = field(default_factory=dict)  # rejected projections by reason
     goal_distance: float = 0.0
     moves: dict[str, int] = field(default_factory=dict)  # segments tried, by move and end
 
@@ -423,6 +424,7 @@ class Planner:
             for a, b in zip(path, path[1:], strict=False)
         )
         st.rejected_projections = s.proj.rejected
+        st.faults = dict(sorted(s.proj.faults.items()))
         st.goal_distance = 0.0 if status is Status.SOLVED else float(self.goal_dist[end])
         return PlanResult(status, path, st)
 

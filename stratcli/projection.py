@@ -66,6 +66,7 @@ class Projector:
         self.limited = np.isfinite(lower) | np.isfinite(upper)
         self.winv = winv
         self.rejected = 0  # projections that did not converge, for the stats
+        self.faults: dict[str, int] = {}  # ... by reason ("nan", "licq", "diverged", ...)
         self._any_stick = bool(np.any(self.stick))
 
     # ----------------------------------------------------------------- pieces
@@ -340,4 +341,5 @@ class Projector:
         reason: str,
     ) -> Projection:
         self.rejected += 1
+        self.faults[reason] = self.faults.get(reason, 0) + 1
         return Projection(q, False, it, residual, tuple(sorted(active)), anchors, (), reason)

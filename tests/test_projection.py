@@ -429,3 +429,43 @@ def test_with_object_of_copies_a_ball_joints_whole_quaternion(tmp_path: Path) ->
     src[1:5] = [0.5, 0.5, 0.5, 0.5]
     out = space.with_object_of(space.start_q, src)
     assert np.allclose(out[1:5], [0.5, 0.5, 0.5, 0.5]) and out[0] == space.start_q[0]
+
+
+# ------------------------------------------------------------------ numerical faults
+def test_faults_are_counted_by_kind_and_never_raise(point2d: StratifiedSpace) -> None:
+    """A NaN distance, a singular J_A and a projection that runs out of iterations are
+    each rejected (never raised) and counted under their own reason."""
+    proj = point2d.proj
+    before = dict(proj.faults)
+    q = np.array([0.5, 0.2])
+    # no convergence: no iterations allowed from 15 cm off the floor
+    pr = proj.project(q, (0,), (), point2d.all_cols, max_iter=0)
+    assert not pr.converged and pr.reason == "diverged"
+    # a singular J_A: the floor's gap over the x coordinate alone (a zero row)
+    pr = proj.project(q, (0,), (), np.array([0]))
+    assert not pr.converged and pr.reason == "licq"
+    # a NaN from a degenerate distance
+    real = proj.geo.evaluate
+
+    def nan_evaluate() -> np.ndarray:
+        out = real()
+        out[0] = np.nan
+        return out
+
+    proj.geo.evaluate = nan_evaluate  # type: ignore[method-assign]
+    try:
+        pr = proj.project(q, (0,), (), point2d.all_cols)
+    finally:
+        proj.geo.evaluate = real  # type: ignore[method-assign]
+    assert not pr.converged and pr.reason == "nan"
+    for kind in ("diverged", "licq", "nan"):
+        assert proj.faults.get(kind, 0) == before.get(kind, 0) + 1, kind
+
+
+def test_plan_stats_carry_the_faults_of_the_search(point2d: StratifiedSpace) -> None:
+    from stratcli.planner import Planner
+
+    result = Planner(point2d, seed=0).solve()
+    st = result.stats
+    assert sum(st.faults.values()) == st.rejected_projections
+    assert all(isinstance(k, str) and v > 0 for k, v in st.faults.items())
