@@ -83,6 +83,16 @@ def check_plan(path: str | os.PathLike[str]) -> CheckReport:
     Raises:
         PlanError: The plan cannot be read, or its model file is missing or does not compile.
     """
+    plan, model = plan_and_model(path)
+    return check_plan_model(plan, model)
+
+
+def plan_and_model(path: str | os.PathLike[str]) -> tuple[Plan, mujoco.MjModel]:
+    """A plan file and the model compiled from the file saved beside it.
+
+    Raises:
+        PlanError: The plan cannot be read, or its model file is missing or does not compile.
+    """
     plan_path = Path(path)
     plan = load_plan(plan_path)
     model_path = plan_model_path(plan, plan_path)
@@ -93,11 +103,12 @@ def check_plan(path: str | os.PathLike[str]) -> CheckReport:
         )
     try:
         model = mujoco.MjModel.from_xml_path(str(model_path))
-    except ValueError as e:
+    except ValueError as exc:
         raise PlanError(
-            f"The model file {model_path} of plan {plan_path} does not compile: {e}"
+            f"The model file {model_path} of plan {plan_path} does not compile: "
+            f"{' '.join(str(exc).split())}"
         ) from None
-    return check_plan_model(plan, model)
+    return plan, model
 
 
 def check_plan_model(plan: Plan, model: mujoco.MjModel) -> CheckReport:

@@ -1,9 +1,10 @@
 """Offscreen pictures of a plan with MuJoCo's renderer: a storyboard PNG and a video.
 
-A plan is read as `strat check` reads it (`stratcli.plan.load_plan`, then the standalone
-MJCF saved beside it), posed waypoint by waypoint, and drawn by `mujoco.Renderer` from one
-free camera. Rendering is headless: MuJoCo's OpenGL backend is EGL where it works, else
-OSMesa (see `gl_backend`); without either a `StratError` says what to install.
+A plan is read as `strat check` reads it (`stratcli.check.plan_and_model`: the plan,
+then the standalone MJCF saved beside it), posed waypoint by waypoint, and drawn by
+`mujoco.Renderer` from one free camera. Rendering is headless: MuJoCo's OpenGL backend
+is EGL where it works, else OSMesa (see `gl_backend`); without either a `StratError`
+says what to install.
 """
 
 from __future__ import annotations
@@ -26,9 +27,10 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from stratcli.check import plan_and_model
 from stratcli.errors import PlanError, StratError
 from stratcli.fileio import atomic_write_bytes
-from stratcli.plan import Plan, load_plan, plan_model_path
+from stratcli.plan import Plan, plan_model_path
 
 __all__ = [
     "VIDEO_SUFFIXES",
@@ -242,27 +244,14 @@ def load_plan_model(path: str | os.PathLike[str]) -> tuple[Plan, mujoco.MjModel]
             waypoint's qpos does not fit the model.
     """
     plan_path = Path(path)
-    plan = load_plan(plan_path)
-    model_path = plan_model_path(plan, plan_path)
-    if not model_path.is_file():
-        raise PlanError(
-            f"The model file {model_path} of plan {plan_path} does not exist; a plan is saved "
-            f"with its model ('model': {plan.model!r}), so it was moved or deleted."
-        )
-    try:
-        model = mujoco.MjModel.from_xml_path(str(model_path))
-    except ValueError as exc:
-        raise PlanError(
-            f"The model file {model_path} of plan {plan_path} does not compile: "
-            f"{' '.join(str(exc).split())}"
-        ) from None
+    plan, model = plan_and_model(plan_path)
     if not plan.waypoints:
         raise PlanError(f"Plan {plan_path} has no waypoints to render.")
     for k, wp in enumerate(plan.waypoints):
         if len(wp.qpos) != model.nq:
             raise PlanError(
                 f"Plan {plan_path}: 'waypoints[{k}].qpos' has {len(wp.qpos)} values, its "
-                f"model {model_path.name} has nq = {model.nq}."
+                f"model {plan_model_path(plan, plan_path).name} has nq = {model.nq}."
             )
         if not all(math.isfinite(v) for v in wp.qpos):
             raise PlanError(f"Plan {plan_path}: 'waypoints[{k}].qpos' is not finite.")
