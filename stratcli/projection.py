@@ -225,7 +225,6 @@ class Projector:
         release: int = -1,
         pin_gap: bool = True,
         through: bool = False,
-        end_check: bool = True,
         winv: np.ndarray | None = None,
     ) -> Projection:
         """Project q0 onto the stratum of `active` over the tangent columns `cols`.
@@ -250,8 +249,6 @@ class Projector:
             through: the iterates are no path (a target or a contact candidate): they may
                 pass through surfaces; only the end must be free of penetration, and it is
                 labelled there.
-            end_check: with `through`, whether the end is checked and labelled at all
-                (False: a first stage that a later projection settles).
             winv: (nv,) inverse weights for this projection instead of the metric's (a
                 push weighs the object's coordinates heavily, so the robot follows).
 
@@ -273,8 +270,6 @@ class Projector:
             residual = float(np.max(np.abs(rows.h))) if len(rows.h) else 0.0
             if not np.isfinite(residual):
                 return self._fail(q, it, residual, A, anchors, "nan")
-            if residual < tol and through and not end_check:
-                return Projection(q, True, it, residual, tuple(sorted(A)), anchors, ())
             if residual < tol and through:
                 through = False  # the end: label it, and refuse it where it penetrates
                 if np.any(self.apart & (phi <= self.contact_tol)):
