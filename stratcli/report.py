@@ -560,6 +560,90 @@ def plot_walk(
     return _save(fig, Path(out_png), svg)
 
 
+def plot_strata(
+    plan_path: str | os.PathLike[str],
+    out_png: str | os.PathLike[str],
+    *,
+    svg: bool = False,
+    grid: int = 161,
+) -> list[Path]:
+    """Draw the stratification of a two-coordinate task and a plan across it, as the
+    paper's Figure 2: the free stratum (white), the bodies (grey), each pair's contact
+    stratum phi_i = 0 (a line each), where two of them meet (a point), and the plan's path
+    coloured by |A| with its makes and breaks.
+
+    The gaps are evaluated on a grid over the two coordinates' joint ranges, with the
+    task the plan names (so its file must be where the plan says).
+
+    Raises:
+        PlanError: The plan cannot be read.
+        StratError: The task does not have exactly two planned coordinates (robot only),
+            or they have no finite range.
+    """
+    import numpy as np
+
+    from stratcli.scene import load_scene
+    from stratcli.space import StratifiedSpace
+
+    path = Path(plan_path)
+    plan = load_plan(path)
+    space = StratifiedSpace(load_scene((path.parent / plan.task).resolve()))
+    if space.n != 2 or len(space.object_cols):
+        raise StratError(
+            f"The strata picture is drawn for a task with two robot coordinates; "
+            f"{plan.task_name} has n = {space.n}."
+        )
+    qa = [int(space._q_of_dof[c]) for c in space.all_cols]
+    lo, hi = space.lower[qa], space.upper[qa]
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+        raise StratError(f"{plan.task_name}: its two coordinates need finite joint ranges.")
+    xs, ys = np.linspace(lo[0], hi[0], grid), np.linspace(lo[1], hi[1], grid)
+    phi = np.zeros((len(space.pairs), grid, grid))
+    q = space.start_q.copy()
+    for j, y in enumerate(ys):
+        for i, x in enumerate(xs):
+            q[qa[0]], q[qa[1]] = x, y
+            phi[:, j, i] = space.gaps(q)
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(5.0, 5.0))
+    inside = np.min(np.where(space.proj.contact[:, None, None], phi, np.inf), axis=0) < 0
+    ax.contourf(xs, ys, inside.astype(float), levels=[0.5, 1.5], colors=["0.8"])
+    names = [p.name for p in space.pairs]
+    for k, name in enumerate(names):
+        ax.contour(xs, ys, phi[k], levels=[0.0], colors=[f"C{k % 10}"], linewidths=1.5)
+        ax.plot([], [], color=f"C{k % 10}", label=f"S{{{name}}} (phi = 0)")
+    outside = np.min(phi, axis=0) > -0.01  # meeting points on the free side only
+    both = (np.abs(phi[:, None]) < 0.01) & (np.abs(phi[None, :]) < 0.01) & outside
+    for a in range(len(names)):
+        for b in range(a + 1, len(names)):
+            jj, ii = np.nonzero(both[a, b])
+            if len(ii):
+                ax.scatter(xs[ii], ys[jj], s=40, color="k", zorder=4)
+    ax.scatter([], [], s=40, color="k", label="two contacts at once (a point)")
+    w = walk_of(plan)
+    pts = np.array([[wp.qpos[qa[0]], wp.qpos[qa[1]]] for wp in plan.waypoints])
+    for k in range(len(pts) - 1):
+        ax.plot(pts[k : k + 2, 0], pts[k : k + 2, 1], color=f"C{min(w.active[k + 1], 9) + 3}")
+    for a in sorted(set(w.active)):
+        ax.plot([], [], color=f"C{min(a, 9) + 3}", label=f"path with |A| = {a}")
+    mk = [k for k, m in enumerate(w.made) if m]
+    br = [k for k, b in enumerate(w.broken) if b]
+    ax.scatter(pts[mk, 0], pts[mk, 1], marker="^", s=40, color="C0", zorder=5, label="make")
+    ax.scatter(
+        pts[br, 0], pts[br, 1], marker="v", s=40, facecolors="none", edgecolors="C3",
+        zorder=5, label="break",
+    )  # fmt: skip
+    ax.plot(*pts[0], "o", color="k", ms=5)
+    m = space.model
+    labels = [m.joint(int(m.dof_jntid[c])).name for c in space.all_cols]
+    ax.set_xlabel(f"{labels[0]} [m or rad]")
+    ax.set_ylabel(f"{labels[1]} [m or rad]")
+    ax.set_aspect("equal")
+    ax.set_title(f"{plan.task_name}, seed {plan.seed}: strata and the plan's path", fontsize=9)
+    ax.legend(loc="upper left", fontsize=7, frameon=True)
+    return _save(fig, Path(out_png), svg)
+
+
 def median_plan(row: Row, results_dir: str | os.PathLike[str]) -> Path | None:
     """The plan of the solved trial whose time is the (lower) median of the solved times.
 
@@ -668,6 +752,11 @@ def write_figures(
                 written += plot_walk(plan, fig_dir / f"walk_{r.task}.png", svg=True)
             except StratError as exc:
                 skipped.append(f"walk_{r.task}: {exc}")
+            if r.n == 2:
+                try:
+                    written += plot_strata(plan, fig_dir / f"strata_{r.task}.png", svg=True)
+                except StratError as exc:
+                    skipped.append(f"strata_{r.task}: {exc}")
             if storyboards:
                 from stratcli.render import render_storyboard
 

@@ -367,3 +367,18 @@ def test_walk_command_out_is_a_folder(results: Path, tmp_path: Path) -> None:
     result = invoke("walk", plan, "--out", tmp_path)
     assert result.exit_code == 2, result.output
     assert "is a folder" in flat(result)
+
+
+def test_strata_picture_of_a_point2d_plan(tmp_path: Path) -> None:
+    """The paper's Figure 2 for point2d: a PNG (and SVG) from a committed plan; a task with
+    more than two coordinates is refused with a message."""
+    from stratcli.report import plot_strata
+
+    results = Path(__file__).resolve().parents[1] / "results"
+    plan = results / "point2d" / "plans" / "seed0000.json"
+    out = tmp_path / "strata.png"
+    written = plot_strata(plan, out, svg=True, grid=41)
+    assert written == [out, out.with_suffix(".svg")]
+    assert out.read_bytes().startswith(b"\x89PNG") and out.stat().st_size > 5000
+    with pytest.raises(StratError, match="two robot coordinates"):
+        plot_strata(results / "planar_push" / "plans" / "seed0000.json", tmp_path / "x.png")
