@@ -6,6 +6,9 @@ in order: make the target's nearest contact if it is within reach, move within t
 current stratum, break a contact the target does not hold. A node whose stratum cannot
 move the object is first brought into contact with it where it lies ("touch where it
 is"), at a place whose contact cone admits the motion the target asks of the object.
+Most extensions of a scene with a passive object (`object_focus`) grow the object's poses
+instead: they start at the node whose object pose is nearest the target's and push from
+there, touching the object anew (after a break) where no held contact can push that way.
 """
 
 from __future__ import annotations
