@@ -21,7 +21,9 @@ from stratcli.stratum import Anchor, State, stack_rows, tangent_projector
 
 __all__ = ["Segment", "Waypoint", "StratifiedSpace"]
 
-ConeRow = tuple[int, np.ndarray, np.ndarray, float, np.ndarray]
+# (pair, J of the object contact point, inward normal, cos of the half-angle, J of the
+# object body's origin, object body, the contact point in the world)
+ConeRow = tuple[int, np.ndarray, np.ndarray, float, np.ndarray, int, np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -264,12 +266,16 @@ class StratifiedSpace:
     def can_place(self, pair: int) -> bool:
         """Whether `place_contact` applies to a pair: its object side has box geoms, and
         the robot has the three coordinates a point pin needs."""
+        return len(self.robot_cols) >= 3 and bool(self._object_boxes(pair))
+
+    def _object_boxes(self, pair: int) -> list[int]:
+        """The box geoms of a pair's object side ([] when neither side is the object)."""
         side = self.object_side[pair]
-        if side == 0 or len(self.robot_cols) < 3:
-            return False
+        if side == 0:
+            return []
         pspec = self.pairs[pair]
         geoms = pspec.geom_ids2 if side == 2 else pspec.geom_ids1
-        return any(int(self.model.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_BOX) for g in geoms)
+        return [g for g in geoms if int(self.model.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_BOX)]
 
     def place_contact(
         self, rng: np.random.Generator, q: np.ndarray, pair: int, desired: np.ndarray
@@ -283,15 +289,11 @@ class StratifiedSpace:
         robot's columns (inverse kinematics of a point). None when the pair's object side
         has no box geom or the placement fails.
         """
-        side = self.object_side[pair]
-        if side == 0:
-            return None
-        geo, m = self.geo, self.model
-        pspec = self.pairs[pair]
-        obj_geoms = pspec.geom_ids2 if side == 2 else pspec.geom_ids1
-        boxes = [g for g in obj_geoms if int(m.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_BOX)]
+        boxes = self._object_boxes(pair)
         if not boxes:
             return None
+        side = self.object_side[pair]
+        geo, m = self.geo, self.model
         self.proj.evaluate(q)
         p1, p2, _n = geo.witness(pair)
         b_obj = int(geo.body2[pair] if side == 2 else geo.body1[pair])
@@ -374,7 +376,7 @@ class StratifiedSpace:
         cols = self.robot_cols
         winv = 1.0 / self.weights[cols]
         margin = 4.0 * self.contact_tol
-        apart = ~np.array([p.contact for p in self.pairs])
+        apart = self.proj.apart
         for it in range(iters):
             phi = self.proj.evaluate(q)
             close = np.flatnonzero(apart & (phi < margin)).tolist()
@@ -765,7 +767,7 @@ class StratifiedSpace:
         obj = np.zeros(self.nv)
         obj[self.object_cols] = desired[self.object_cols]
         worst = np.inf
-        for _i, J, n_in, cosa, _Jc in self._cone_data(active):
+        for _i, J, n_in, cosa, *_ in self._cone_data(active):
             v = J @ obj
             vn = float(np.linalg.norm(v))
             if vn < 1e-12:
@@ -784,7 +786,8 @@ class StratifiedSpace:
     def _cone_data(self, active: tuple[int, ...]) -> list[ConeRow]:
         """Per active object contact that can push: (pair, J of its object contact point
         (3, nv), inward normal within the object's motions (3,), cos of the cone
-        half-angle, J of the object body's origin (3, nv))."""
+        half-angle, J of the object body's origin (3, nv), the object body, the contact
+        point in the world (3,))."""
         out = []
         geo = self.geo
         for i in active:
@@ -807,7 +810,7 @@ class StratifiedSpace:
                 continue
             com = geo.data.xpos[body].copy()
             Jc = geo.point_jacobian(body, com)
-            out.append((i, J, n_eff / ne, self.cone_cos[i], Jc))
+            out.append((i, J, n_eff / ne, self.cone_cos[i], Jc, body, p_o))
         return out
 
     def _cone_points(
@@ -815,15 +818,10 @@ class StratifiedSpace:
     ) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray, float]]:
         """Per cone row at the current state: (object body, the contact point in its
         frame, that point in the world, inward normal, cos of the half-angle)."""
-        out = []
-        geo = self.geo
-        for i, _J, n_in, cosa, _Jc in cone:
-            p1, p2, _n = geo.witness(i)
-            side = self.object_side[i]
-            body = int(geo.body2[i] if side == 2 else geo.body1[i])
-            p_o = p2 if side == 2 else p1
-            out.append((body, geo.to_local(body, p_o), p_o, n_in, cosa))
-        return out
+        return [
+            (body, self.geo.to_local(body, p_o), p_o, n_in, cosa)
+            for _i, _J, n_in, cosa, _Jc, body, p_o in cone
+        ]
 
     def _pieces_in_cones(self, qs: list[np.ndarray], active: tuple[int, ...]) -> bool:
         """The finite cone test on each piece of a refined step, each with the contact
@@ -866,7 +864,7 @@ class StratifiedSpace:
         d_obj = np.zeros(self.nv)
         d_obj[cols[oc]] = delta[oc]
         rows, rhs = [], []
-        for _i, J, n_in, cosa, _Jc in cone:
+        for _i, J, n_in, cosa, *_ in cone:
             v = J @ d_obj
             vn = float(np.linalg.norm(v))
             if vn < 1e-12:
@@ -906,7 +904,7 @@ class StratifiedSpace:
             return True  # the object stays: the robot rearranges itself
         if not cone:
             return False  # no held contact can push (a finger resting on top): it stays
-        for _i, J, n_in, cosa, Jc in cone:
+        for _i, J, n_in, cosa, Jc, *_ in cone:
             v = J @ obj
             vn = float(np.linalg.norm(v))
             vc = float(np.linalg.norm(Jc @ obj))

@@ -172,8 +172,9 @@ def test_cone_data_at_the_face(pushing: tuple[StratifiedSpace, State]) -> None:
     assert len(space.cols_for(st.active)) == 5
     cone = cone_at(space, st)
     assert len(cone) == 1
-    pair, J, n_in, cosa, Jc = cone[0]
+    pair, J, n_in, cosa, Jc, body, p_obj = cone[0]
     assert pair == 0
+    assert body == space.geo.body2[0] and p_obj.shape == (3,)  # the block's contact point
     np.testing.assert_allclose(n_in, [1.0, 0.0, 0.0], atol=1e-9)  # into the block
     assert cosa == pytest.approx(np.cos(np.radians(45)))
     assert J.shape == Jc.shape == (3, space.nv)
@@ -218,7 +219,7 @@ def test_cone_rejects_a_turn_about_the_contact_point(
     space, st = pushing
     cone = cone_at(space, st)
     step = _turn_about_contact(space, st)
-    _, J, _, _, Jc = cone[0]
+    _, J, _, _, Jc, *_ = cone[0]
     assert np.linalg.norm(J @ step) < 1e-9  # the contact point stays
     assert np.linalg.norm(Jc @ step) > 1e-3  # while the block moves
     assert not space._cone_ok(cone, step)
