@@ -377,7 +377,11 @@ class Planner:
                 return
             state = self.states[j]
             if s.norm(s.difference(state.q, q_pre)) > 2.0 * cfg.step:
-                return  # did not arrive: the tree keeps what it reached
+                # did not arrive (the tree keeps what it reached); where the new contacts
+                # are within reach anyway, make them from here and push if the cones admit
+                phi = s.gaps(state.q)
+                if any(phi[p] >= cfg.reach for p in new_pairs):
+                    return
             for _ in range(len(new_pairs)):
                 if s.supported(state.active) or all(p in state.active for p in contact_set):
                     break

@@ -19,6 +19,8 @@ from stratcli.projection import Projection, Projector
 from stratcli.scene import Scene
 from stratcli.stratum import Anchor, State, stack_rows, tangent_projector
 
+_PUSH_DIRS = 8  # fixed directions a push may turn toward (see _push_direction)
+
 __all__ = ["Segment", "Waypoint", "StratifiedSpace"]
 
 # (pair, J of the object contact point, inward normal, cos of the half-angle, J of the
@@ -131,7 +133,19 @@ class StratifiedSpace:
                 self.object_side[i] = 2
             elif self._moves_with_object(p.body1_id):
                 self.object_side[i] = 1
+        # pairs the robot's coordinates can change (a block against an obstacle it cannot)
+        robot = set(self.robot_cols.tolist())
+        self.robot_pair = np.array(
+            [self._moves_with(p.body1_id, robot) or self._moves_with(p.body2_id, robot)
+             for p in scene.pairs],
+            dtype=bool,
+        )
         self._jac = np.zeros((3, self.nv))
+        # fixed directions in the object's coordinates that a push may turn toward when
+        # the asked motion leaves a contact cone (deterministic: no generator in a move)
+        k = len(self.object_cols)
+        dirs = np.random.default_rng(0).normal(size=(_PUSH_DIRS, k)) if k else np.zeros((0, 0))
+        self._push_dirs = dirs / np.maximum(np.linalg.norm(dirs, axis=1, keepdims=True), 1e-12)
 
     def _object_scale(self) -> np.ndarray:
         """(k,) length per unit of each object coordinate: 1 for a slide, the object's
@@ -167,8 +181,11 @@ class StratifiedSpace:
     # ------------------------------------------------------------ structure
     def _moves_with_object(self, body: int) -> bool:
         """Whether a passive joint lies on the body's kinematic chain."""
+        return self._moves_with(body, set(self.object_cols.tolist()))
+
+    def _moves_with(self, body: int, passive: set[int]) -> bool:
+        """Whether a joint with a dof in `passive` lies on the body's kinematic chain."""
         m = self.model
-        passive = set(self.object_cols.tolist())
         b = body
         while b > 0:
             for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]):
@@ -293,39 +310,31 @@ class StratifiedSpace:
         if not boxes:
             return None
         side = self.object_side[pair]
-        geo, m = self.geo, self.model
+        geo = self.geo
         self.proj.evaluate(q)
         p1, p2, _n = geo.witness(pair)
         b_obj = int(geo.body2[pair] if side == 2 else geo.body1[pair])
         b_rob = int(geo.body1[pair] if side == 2 else geo.body2[pair])
         p_rob = p1 if side == 2 else p2
-        g = int(boxes[rng.integers(len(boxes))])
-        size = m.geom_size[g]
-        R = geo.data.geom_xmat[g].reshape(3, 3)
-        c = geo.data.geom_xpos[g]
         obj = np.zeros(self.nv)
         obj[self.object_cols] = desired[self.object_cols]
-        faces, weights = [], []
-        for ax in range(3):
-            for sgn in (1.0, -1.0):
-                n_out = sgn * R[:, ax]
-                centre = c + sgn * size[ax] * R[:, ax]
-                v = geo.point_jacobian(b_obj, centre) @ obj
-                vn = float(np.linalg.norm(v))
-                score = float(-n_out @ v) / vn if vn > 1e-12 else 0.0
-                faces.append((ax, sgn))
-                weights.append(max(score, 0.0) ** 2)
-        w = np.array(weights)
-        if w.sum() <= 0:
+        target = self._face_point(rng, boxes, b_obj, obj, float(self.cone_cos[pair]))
+        if target is None:
             return None
-        ax, sgn = faces[int(rng.choice(len(faces), p=w / w.sum()))]
-        local = rng.uniform(-0.8, 0.8, size=3) * size
-        local[ax] = sgn * (size[ax] + self.offset)
-        target = c + R @ local
         l_rob = geo.to_local(b_rob, p_rob)
         q = self._pin_point(q, b_rob, l_rob, target)
         if q is None:
             return None
+        # the pinned point is the robot's nearest one from where it started, which after
+        # the turn to reach the face may be inside the object: pin the deepest point instead
+        for _ in range(2):
+            phi = self.proj.evaluate(q)
+            if phi[pair] > -2.0 * self.contact_tol:
+                break
+            p1, p2, _n = geo.witness(pair)
+            q = self._pin_point(q, b_rob, geo.to_local(b_rob, p1 if side == 2 else p2), target)
+            if q is None:
+                return None
         # the pinned point reached the surface point; now settle the contact itself (some
         # other point of the robot body may be the nearest one there), lifting the robot
         # off any apart body it reached on the way (a finger low on a face meets the table)
@@ -336,6 +345,47 @@ class StratifiedSpace:
             q, (pair,), (), self.robot_cols, step_cap=0.05, max_iter=15, through=True
         )
         return pr if pr.converged else None
+
+    def _face_point(
+        self,
+        rng: np.random.Generator,
+        boxes: list[int],
+        body: int,
+        motion: np.ndarray,
+        cone_cos: float,
+        per_face: int = 4,
+    ) -> np.ndarray | None:
+        """A world point just outside a face of one of the object's box geoms, drawn among
+        `per_face` points per face by how well the face's inward normal admits the
+        velocity the object motion `motion` (nv,) gives that point: likeliest inside the
+        contact cone (cos >= cone_cos), never where the motion pulls. Points inside
+        another box (where two boxes join) are skipped. None if no point pushes."""
+        geo, m = self.geo, self.model
+        c0 = geo.data.xpos[body]
+        # the point velocity of a rigid body is affine in the point: four Jacobians give it
+        v0 = geo.point_jacobian(body, c0) @ motion
+        A = np.stack([geo.point_jacobian(body, c0 + e) @ motion - v0 for e in np.eye(3)], axis=1)
+        frames = [(geo.data.geom_xpos[g], geo.data.geom_xmat[g].reshape(3, 3), m.geom_size[g])
+                  for g in boxes]
+        pts, normals = [], []
+        for c, R, size in frames:
+            for ax in range(3):
+                for sgn in (1.0, -1.0):
+                    local = rng.uniform(-0.8, 0.8, size=(per_face, 3)) * size
+                    local[:, ax] = sgn * (size[ax] + self.offset)
+                    pts.append(c + local @ R.T)
+                    normals.append(np.repeat(sgn * R[:, ax][None], per_face, axis=0))
+        P, N = np.concatenate(pts), np.concatenate(normals)
+        V = v0 + (P - c0) @ A.T
+        vn = np.linalg.norm(V, axis=1)
+        score = np.where(vn > 1e-12, -np.sum(N * V, axis=1) / np.maximum(vn, 1e-12), 0.0)
+        for c, R, size in frames:
+            inside = np.all(np.abs((P - c) @ R) < size, axis=1)
+            score[inside] = 0.0
+        w = np.maximum(score, 0.0) ** 2 * np.where(score >= cone_cos, 1.0, 0.1)
+        if w.sum() <= 0:
+            return None
+        return P[int(rng.choice(len(P), p=w / w.sum()))]
 
     def _pin_point(
         self, q: np.ndarray, body: int, local: np.ndarray, target: np.ndarray, iters: int = 30
@@ -368,7 +418,7 @@ class StratifiedSpace:
             q = self.proj.clip(geo.integrate(q, dq))
         return None
 
-    def _settle(self, q: np.ndarray, pair: int, iters: int = 12) -> np.ndarray | None:
+    def _settle(self, q: np.ndarray, pair: int, iters: int = 16) -> np.ndarray | None:
         """Newton steps over the robot's columns holding `pair` at the contact offset,
         every apart pair closer than a margin at that margin and every other contact pair
         that has sunk in at the contact offset (least W-norm, capped). None when it is
@@ -376,11 +426,13 @@ class StratifiedSpace:
         cols = self.robot_cols
         winv = 1.0 / self.weights[cols]
         margin = 4.0 * self.contact_tol
-        apart = self.proj.apart
+        # only rows the robot's coordinates can mend (not the object against an obstacle)
+        apart = self.proj.apart & self.robot_pair
+        contact = ~self.proj.apart & self.robot_pair
         for it in range(iters):
             phi = self.proj.evaluate(q)
             close = np.flatnonzero(apart & (phi < margin)).tolist()
-            deep = np.flatnonzero(~apart & (phi < 0.0)).tolist()  # other contacts sunk in
+            deep = np.flatnonzero(contact & (phi < 0.0)).tolist()  # other contacts sunk in
             deep = [j for j in deep if j != pair]
             close += deep
             h = [phi[pair] - self.offset] + [
@@ -389,7 +441,7 @@ class StratifiedSpace:
             worst = max(abs(v) for v in h)
             if worst < 1e-6:
                 break
-            if it >= 4 and worst > 5.0 * self.contact_tol:
+            if it >= 8 and worst > 5.0 * self.contact_tol:
                 return None  # not closing in: a placement is cheap to give up
             J = np.array([self.geo.gradient(i)[cols] for i in [pair, *close]])
             JW = J * winv
@@ -399,8 +451,8 @@ class StratifiedSpace:
                 break
             step = -(JW.T @ y)
             nrm = float(np.sqrt(np.sum(step * step / winv)))
-            if nrm > 0.05:
-                step *= 0.05 / nrm
+            if nrm > 0.15:
+                step *= 0.15 / nrm
             dq = np.zeros(self.nv)
             dq[cols] = step
             q = self.proj.clip(self.geo.integrate(q, dq))
@@ -613,11 +665,13 @@ class StratifiedSpace:
             d = P @ delta
             d = self._slide(rows.J, phi, d, delta, cols, steer_winv, active, avoid)
             if drive_object and cone:
-                # the object's motion as slid along what it must not hit, then into the
-                # contact cones, then slid again
-                steered = self._steer_into_cones(cone, d * steer, cols)
-                d = P @ steered
-                d = self._slide(rows.J, phi, d, steered, cols, steer_winv, active, avoid)
+                # an object motion near the asked one that every contact cone admits and
+                # that slides along the obstacles it touches; the robot follows it
+                d_obj = self._push_direction(cone, delta, cols, phi)
+                if d_obj is None:
+                    return Segment(tuple(wps), "cone")
+                d = P @ d_obj
+                d = self._slide(rows.J, phi, d, d_obj, cols, steer_winv, active, avoid)
             nrm = float(np.sqrt(np.sum(d * d / winv)))
             if nrm < 1e-3 * cfg.step:
                 return Segment(tuple(wps), "reached" if dist < cfg.step else "stuck")
@@ -739,17 +793,14 @@ class StratifiedSpace:
         near = np.flatnonzero(must & (phi < 5.0 * self.contact_tol))
         if len(near) == 0:
             return d
-        extra: list[np.ndarray] = []
+        grads = {j: self.geo.gradient(j)[cols] for j in near.tolist()}
+        held: list[int] = []
         for _ in range(2):
-            added = False
-            for j in near.tolist():
-                g = self.geo.gradient(j)[cols]
-                if float(g @ d) < 0.0 and not any(g is e for e in extra):
-                    extra.append(g)
-                    added = True
+            added = [j for j, g in grads.items() if j not in held and float(g @ d) < 0.0]
             if not added:
                 break
-            P = tangent_projector(np.vstack([J, *extra]), winv)
+            held += added
+            P = tangent_projector(np.vstack([J, *(grads[j] for j in held)]), winv)
             if P is None:
                 return d
             d = P @ delta
@@ -849,6 +900,86 @@ class StratifiedSpace:
             if float(v @ n_in) < (cosa + 0.01) * vn:
                 return False
         return True
+
+    def _push_direction(
+        self, cone: list[ConeRow], delta: np.ndarray, cols: np.ndarray, phi: np.ndarray
+    ) -> np.ndarray | None:
+        """The object motion (over `cols`, zero on the robot's) nearest the asked one
+        `delta` that every contact cone admits with the check's margin and that does not
+        close the gap to an obstacle the object is near. Candidates: the asked motion, it
+        slid along those obstacles, both steered into the cones, and fixed directions
+        around it; the admissible one most aligned with the asked motion (W metric) wins.
+        None when none is admissible or none makes progress."""
+        oc = self._is_object_col[cols]
+        ob = self.object_cols
+        w = self.weights[ob]
+        want = delta[oc]
+        size = float(np.sqrt(np.sum(w * want * want)))
+        if size < 1e-12:
+            return None
+        # obstacles within a few tolerances that only the object's motion can close
+        near = np.flatnonzero(self.proj.apart & ~self.robot_pair & (phi < 5.0 * self.contact_tol))
+        G = np.array([self.geo.gradient(j)[ob] for j in near.tolist()]).reshape(-1, len(ob))
+        Jo = [(J[:, ob], n_in, cosa, Jc[:, ob]) for _i, J, n_in, cosa, Jc, *_ in cone]
+
+        def admissible(dd: np.ndarray) -> bool:
+            if len(G) and np.any(G @ dd < -1e-9 * size):
+                return False
+            for J, n_in, cosa, Jc in Jo:
+                v = J @ dd
+                vn = float(np.linalg.norm(v))
+                if vn < 1e-12 or vn < 0.1 * float(np.linalg.norm(Jc @ dd)):
+                    return False
+                if float(v @ n_in) < (cosa + 0.03) * vn:
+                    return False
+            return True
+
+        def slid(dd: np.ndarray) -> np.ndarray:
+            if not len(G):
+                return dd
+            closing = G[G @ dd < 0.0]
+            if not len(closing):
+                return dd
+            Gw = closing / w
+            try:
+                return dd - Gw.T @ np.linalg.lstsq(Gw @ closing.T, closing @ dd, rcond=1e-9)[0]
+            except np.linalg.LinAlgError:
+                return dd
+
+        def steered(dd: np.ndarray) -> np.ndarray:
+            full = np.zeros(len(cols))
+            full[oc] = dd
+            return self._steer_into_cones(cone, full, cols)[oc]
+
+        best, best_cos = None, 0.05
+
+        def consider(cands: list[np.ndarray]) -> None:
+            nonlocal best, best_cos
+            for c in cands:
+                n = float(np.sqrt(np.sum(w * c * c)))
+                if n < 1e-12:
+                    continue
+                cos = float(np.sum(w * c * want)) / (n * size)
+                if cos > best_cos and admissible(c):
+                    best, best_cos = c * (size / n), cos
+
+        chain = [want, slid(want)]
+        for _ in range(3):
+            chain.append(steered(chain[-1]))
+            chain.append(slid(chain[-1]))
+        consider(chain)
+        if best is None or best_cos < 0.9:
+            # turn toward fixed directions around the asked motion, steered as well
+            unit = want / size
+            around = [unit + a * u for u in self._push_dirs / np.sqrt(w) for a in (0.5, 1.5)]
+            consider(around)
+            if best is None:
+                consider([steered(c) for c in around])
+        if best is None:
+            return None
+        out = np.zeros(len(cols))
+        out[oc] = best
+        return out
 
     def _steer_into_cones(
         self, cone: list[ConeRow], delta: np.ndarray, cols: np.ndarray
