@@ -87,19 +87,31 @@ class Geometry:
         self._jac1 = np.zeros((3, nv))
         self._jac2 = np.zeros((3, nv))
         self.queries = 0  # mj_geomDistance calls, for profiling
+        # the configuration placed last, and whether phi is that of it: moves evaluate
+        # the same configuration several times (a step's end, its check, the next step)
+        self._qpos: np.ndarray | None = None
+        self._phi_valid = False
 
     # ------------------------------------------------------------------ state
     def set_qpos(self, qpos: np.ndarray) -> None:
-        """Place every body at `qpos` (nq,): kinematics and cdof, nothing more."""
+        """Place every body at `qpos` (nq,): kinematics and cdof, nothing more. Placing
+        the configuration already placed costs nothing."""
+        if self._qpos is not None and np.array_equal(qpos, self._qpos):
+            return
         self.data.qpos[:] = qpos
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)
+        self._qpos = self.data.qpos.copy()
+        self._phi_valid = False
 
     def evaluate(self) -> np.ndarray:
         """Signed distance of every pair at the current state [m], (npairs,).
 
-        Returns a view that the next call overwrites.
+        Returns a view that the next call overwrites. A second call at the same
+        configuration returns the same values without querying again.
         """
+        if self._phi_valid:
+            return self.phi
         m, d = self.model, self.data
         xpos = d.geom_xpos
         diff = xpos[self.g1] - xpos[self.g2]
@@ -123,6 +135,7 @@ class Geometry:
             phi_gp[k] = mujoco.mj_geomDistance(m, d, g1[k], g2[k], cutoff, ft[k])
         if len(phi_gp):
             self.phi[:] = np.minimum.reduceat(phi_gp, self.starts)
+        self._phi_valid = True
         return self.phi
 
     # --------------------------------------------------------------- geometry

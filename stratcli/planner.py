@@ -290,7 +290,8 @@ class Planner:
         """k distinct support pairs, each drawn by how often its contacts could be placed.
 
         A pair whose candidate contacts keep failing (a hand that cannot reach a low block
-        without hitting the table) is tried less, never never: weights (hits+1)/(tries+2).
+        without hitting the table) is tried less, never never: weights (hits+1)/(tries+2),
+        a hit being a placement whose cone admits the motion asked.
         """
         k = min(k, len(pool))
         w = np.array([(self.pair_hits[p] + 1.0) / (self.pair_tries[p] + 2.0) for p in pool])
@@ -309,16 +310,19 @@ class Planner:
             return
         best: tuple[float, np.ndarray, tuple[int, ...]] | None = None
         for c in range(cfg.contact_candidates):
-            # a third of the candidates start from a robot pose that made a contact before
-            # (its inverse kinematics starts near a posture that fits), the rest near the
-            # node's own robot pose or anywhere
+            # the inverse kinematics of a candidate starts from a robot pose that made a
+            # contact before (a posture that fits: about a quarter of these place, against
+            # a fifth from the node's own pose and a fifteenth from anywhere, T-block
+            # scratch counts), alternating with the node's own pose; the last candidate
+            # starts anywhere, for postures not seen yet
             pick = self._pick_pairs(free_support, need)
-            if c % 3 == 0 and self.placed and need == 1:
+            last = c == cfg.contact_candidates - 1
+            if c % 2 == 0 and not last and self.placed and need == 1:
                 p_seed, q_seed = self.placed[int(rng.integers(len(self.placed)))]
                 if p_seed in free_support:
                     pick = [p_seed]
                 q = s.with_object_of(s.perturb(rng, q_seed, 0.1 * cfg.candidate_spread), node.q)
-            elif c % 3 == 1:
+            elif not last:
                 q = s.perturb(rng, node.q, cfg.candidate_spread)
             else:
                 q = s.with_object_of(s.random_config(rng, node.q), node.q)
@@ -331,12 +335,12 @@ class Planner:
             else:
                 pr = s.project(q, active, object_free=False, max_iter=20)
             ok = pr is not None and pr.converged and s.supported(pr.active)
+            score = s.push_alignment(pr.q, pr.active, desired) if ok and pr is not None else -1.0
             for p in pick:
                 self.pair_tries[p] += 1
-                self.pair_hits[p] += ok
+                self.pair_hits[p] += score > 0.0  # placed where its cone admits the motion
             if not ok or pr is None:
                 continue
-            score = s.push_alignment(pr.q, pr.active, desired)
             if best is None or score > best[0]:
                 best = (score, pr.q, pr.active)
             if score > 0.0:

@@ -68,6 +68,19 @@ class Projector:
         self.rejected = 0  # projections that did not converge, for the stats
         self.faults: dict[str, int] = {}  # ... by reason ("nan", "licq", "diverged", ...)
         self._any_stick = bool(np.any(self.stick))
+        # which pairs a move of only these tangent columns can change (set by the space):
+        # a robot-only move cannot bring the object nearer an obstacle, so such a gap
+        # being small is no reason to check the move's midpoint
+        self.fixed_cols: np.ndarray | None = None  # (nv,) bool: columns of the object
+        self.changes_without: np.ndarray | None = None  # (npairs,) pairs robot columns change
+
+    def _near(self, phi: np.ndarray, dq: np.ndarray) -> bool:
+        """Whether a gap that the move dq (nv,) can change is within a few tolerances."""
+        close = phi < 5.0 * self.contact_tol
+        if self.fixed_cols is not None and self.changes_without is not None:
+            if not np.any(dq[self.fixed_cols]):
+                close &= self.changes_without
+        return bool(np.any(close))
 
     # ----------------------------------------------------------------- pieces
     def evaluate(self, q: np.ndarray) -> np.ndarray:
@@ -112,7 +125,7 @@ class Projector:
         # a surface within a few tolerances may be crossed between the ends of a step (a
         # corner, a turning body): those steps are checked at their midpoint too, as
         # `strat check` checks every segment
-        near = np.any(phi < 5.0 * tol)
+        near = self._near(phi, dq)
         mid_bad = np.zeros(len(phi), dtype=bool)
         hit_contact = hit_apart = mid_bad
         phi_new = phi
@@ -169,9 +182,9 @@ class Projector:
         pairs not sunk past tolerance); only checked when a gap at q0 is within a few
         tolerances. Leaves the geometry at q1 when it evaluates."""
         tol = self.contact_tol
-        if not np.any(phi0 < 5.0 * tol):
-            return True
         dq = self.geo.difference(q0, q1)
+        if not self._near(phi0, dq):
+            return True
         phi = self.evaluate(self.geo.integrate(q0, 0.5 * dq))
         bad = (self.apart & (phi <= 0.5 * tol)) | (self.contact & (phi < -0.6 * tol))
         ok = not np.any(bad & (phi < phi0))

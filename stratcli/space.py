@@ -19,6 +19,7 @@ from stratcli.projection import Projection, Projector
 from stratcli.scene import Scene
 from stratcli.stratum import Anchor, State, stack_rows, tangent_projector
 
+_BOX = int(mujoco.mjtGeom.mjGEOM_BOX)
 _PUSH_DIRS = 8  # fixed directions a push may turn toward (see _push_direction)
 
 __all__ = ["Segment", "Waypoint", "StratifiedSpace"]
@@ -136,10 +137,24 @@ class StratifiedSpace:
         # pairs the robot's coordinates can change (a block against an obstacle it cannot)
         robot = set(self.robot_cols.tolist())
         self.robot_pair = np.array(
-            [self._moves_with(p.body1_id, robot) or self._moves_with(p.body2_id, robot)
-             for p in scene.pairs],
+            [
+                self._moves_with(p.body1_id, robot) or self._moves_with(p.body2_id, robot)
+                for p in scene.pairs
+            ],
             dtype=bool,
         )
+        # box geoms the robot must keep apart from that move with neither robot nor object
+        # (a table, obstacles): a contact placed close to them is hard to reach
+        static: set[int] = set()
+        for i, p in enumerate(scene.pairs):
+            if p.contact or not self.robot_pair[i]:
+                continue
+            for b, geoms in ((p.body1_id, p.geom_ids1), (p.body2_id, p.geom_ids2)):
+                if not self._moves_with(b, robot) and not self._moves_with_object(b):
+                    static.update(g for g in geoms if int(m.geom_type[g]) == _BOX)
+        self._static_boxes = sorted(static)
+        self.proj.fixed_cols = self._is_object_col.copy()
+        self.proj.changes_without = self.robot_pair.copy()
         self._jac = np.zeros((3, self.nv))
         # fixed directions in the object's coordinates that a push may turn toward when
         # the asked motion leaves a contact cone (deterministic: no generator in a move)
@@ -318,7 +333,12 @@ class StratifiedSpace:
         p_rob = p1 if side == 2 else p2
         obj = np.zeros(self.nv)
         obj[self.object_cols] = desired[self.object_cols]
-        target = self._face_point(rng, boxes, b_obj, obj, float(self.cone_cos[pair]))
+        pspec = self.pairs[pair]
+        rgeoms = list(pspec.geom_ids1 if side == 2 else pspec.geom_ids2)
+        # how far the robot body reaches from its frame: its geoms' far points
+        m = self.model
+        reach = float(np.max(np.linalg.norm(m.geom_pos[rgeoms], axis=1) + m.geom_rbound[rgeoms]))
+        target = self._face_point(rng, boxes, b_obj, obj, float(self.cone_cos[pair]), reach)
         if target is None:
             return None
         l_rob = geo.to_local(b_rob, p_rob)
@@ -353,20 +373,25 @@ class StratifiedSpace:
         body: int,
         motion: np.ndarray,
         cone_cos: float,
+        clearance: float = 0.0,
         per_face: int = 4,
     ) -> np.ndarray | None:
         """A world point just outside a face of one of the object's box geoms, drawn among
         `per_face` points per face by how well the face's inward normal admits the
         velocity the object motion `motion` (nv,) gives that point: likeliest inside the
         contact cone (cos >= cone_cos), never where the motion pulls. Points inside
-        another box (where two boxes join) are skipped. None if no point pushes."""
+        another box (where two boxes join) are skipped; points nearer than `clearance`
+        [m] to a static box (a table, an obstacle) are less likely, as the robot body
+        that touches there would meet it. None if no point pushes."""
         geo, m = self.geo, self.model
         c0 = geo.data.xpos[body]
         # the point velocity of a rigid body is affine in the point: four Jacobians give it
         v0 = geo.point_jacobian(body, c0) @ motion
         A = np.stack([geo.point_jacobian(body, c0 + e) @ motion - v0 for e in np.eye(3)], axis=1)
-        frames = [(geo.data.geom_xpos[g], geo.data.geom_xmat[g].reshape(3, 3), m.geom_size[g])
-                  for g in boxes]
+        frames = [
+            (geo.data.geom_xpos[g], geo.data.geom_xmat[g].reshape(3, 3), m.geom_size[g])
+            for g in boxes
+        ]
         pts, normals = [], []
         for c, R, size in frames:
             for ax in range(3):
@@ -383,6 +408,13 @@ class StratifiedSpace:
             inside = np.all(np.abs((P - c) @ R) < size, axis=1)
             score[inside] = 0.0
         w = np.maximum(score, 0.0) ** 2 * np.where(score >= cone_cos, 1.0, 0.1)
+        if clearance > 0.0 and self._static_boxes:
+            gap = np.full(len(P), np.inf)
+            for g in self._static_boxes:
+                R = geo.data.geom_xmat[g].reshape(3, 3)
+                out = np.maximum(np.abs((P - geo.data.geom_xpos[g]) @ R) - m.geom_size[g], 0.0)
+                gap = np.minimum(gap, np.linalg.norm(out, axis=1))
+            w *= np.clip(gap / clearance, 0.05, 1.0) ** 2
         if w.sum() <= 0:
             return None
         return P[int(rng.choice(len(P), p=w / w.sum()))]
@@ -682,6 +714,9 @@ class StratifiedSpace:
             q1, phi1, reason = self.proj.advance(q, phi, dq, set(active), avoid=avoid)
             if reason:
                 return Segment(tuple(wps), reason)
+            # the correction back onto the stratum is small: its iterates are not checked
+            # one by one, its end is (labelled, refused in penetration) and the whole
+            # step's midpoint is refined below
             pr = self.proj.project(
                 q1,
                 active,
@@ -691,6 +726,7 @@ class StratifiedSpace:
                 max_iter=10,
                 phi0=phi1,
                 winv=push_winv,
+                through=True,
             )
             if not pr.converged:
                 return Segment(tuple(wps), "projection")
@@ -702,7 +738,12 @@ class StratifiedSpace:
             new_dist = self._steer_dist(pr.q, target, drive_object)
             if new_dist > dist - 0.05 * cfg.step and pr.active == active:
                 return Segment(tuple(wps), "stuck")
-            mids = self._refine(q, pr.q, phi, active, anchors, cols, winv=push_winv)
+            # a step the projection left where advance put it had its midpoint checked there
+            mids = (
+                []
+                if np.array_equal(pr.q, q1)
+                else self._refine(q, pr.q, phi, active, anchors, cols, winv=push_winv)
+            )
             if mids is None:
                 return Segment(tuple(wps), "midpoint")
             phi = self.proj.evaluate(pr.q)
