@@ -898,7 +898,9 @@ class StratifiedSpace:
             Jo = J[:, self.object_cols]  # (3, k)
             n_eff = Jo @ np.linalg.lstsq(Jo, n_in, rcond=1e-9)[0]
             ne = float(np.linalg.norm(n_eff))
-            if ne < 0.3:
+            # `strat check` skips a contact below 0.3 at its own witness points; a lower
+            # bar here keeps every contact it tests tested by the planner too
+            if ne < 0.15:
                 continue
             com = geo.data.xpos[body].copy()
             Jc = geo.point_jacobian(body, com)
