@@ -407,3 +407,18 @@ def test_integrate_and_difference_are_inverse(arm: Geometry) -> None:
         q2 = arm.integrate(q1, dq)
         np.testing.assert_allclose(arm.difference(q1, q2), dq, atol=1e-10)
         assert q2 is not q1
+
+
+# ------------------------------------------------------------------------------- memo
+def test_same_configuration_is_evaluated_once(point_model: mujoco.MjModel) -> None:
+    m = point_model
+    geo = Geometry(m, [pair_spec(m, "robot", "floor")], cutoff=0.1)
+    geo.set_qpos(np.array([0.3, 0.08]))
+    first = geo.evaluate().copy()
+    before = geo.queries
+    geo.set_qpos(np.array([0.3, 0.08]))  # the same configuration again: nothing to do
+    assert np.array_equal(geo.evaluate(), first)
+    assert geo.queries == before
+    geo.set_qpos(np.array([0.3, 0.06]))  # a new one is placed and queried
+    assert geo.evaluate()[0] == pytest.approx(0.01, abs=1e-9)
+    assert geo.queries == before + 1

@@ -73,3 +73,83 @@ def test_robot_block_gradients_match_finite_differences(space: StratifiedSpace) 
         assert err <= 2e-2 * max(1.0, np.linalg.norm(fd)), (space.pairs[i].name, g, fd)
         checked += 1
     assert checked >= 5
+
+
+def test_robot_pairs_exclude_the_block_against_the_obstacles(space: StratifiedSpace) -> None:
+    """Placement settles only rows the robot can mend: not the block against an obstacle."""
+    for i, p in enumerate(space.pairs):
+        fixed = p.body1 == "tblock" and p.body2.startswith("obstacle")
+        assert space.robot_pair[i] != fixed, p.name
+    names = {space.model.geom(g).name for g in space._static_boxes}
+    assert names == {"table", "obstacle_a", "obstacle_b"}
+
+
+def test_face_points_push_never_pull(space: StratifiedSpace) -> None:
+    """A sampled contact point's velocity under the asked block motion enters the face:
+    a turn about the block's own centre too, which a face-centre score calls zero."""
+    rng = np.random.default_rng(3)
+    geo = space.geo
+    pair = next(i for i, p in enumerate(space.pairs) if p.name.startswith("push_finger"))
+    boxes = space._object_boxes(pair)
+    body = int(geo.body2[pair])
+    space.proj.evaluate(space.start_q)
+    cos45 = float(np.cos(np.radians(45.0)))
+    inside = 0
+    for k in range(40):
+        motion = np.zeros(space.nv)
+        motion[space.object_cols] = rng.normal(size=3) if k % 2 else [0.0, 0.0, 1.0]
+        p = space._face_point(rng, boxes, body, motion, cos45, clearance=0.05)
+        assert p is not None
+        v = geo.point_jacobian(body, p) @ motion
+        # the face the point lies on: the box whose surface it is just outside of
+        g, n_out = _face_of(space, boxes, p)
+        assert float(-n_out @ v) > 0.0, (k, g)
+        inside += float(-n_out @ v) >= cos45 * float(np.linalg.norm(v))
+    assert inside >= 30  # likeliest inside the cone
+
+
+def _face_of(space: StratifiedSpace, boxes: list[int], p: np.ndarray) -> tuple[int, np.ndarray]:
+    d = space.geo.data
+    for g in boxes:
+        R = d.geom_xmat[g].reshape(3, 3)
+        local = R.T @ (p - d.geom_xpos[g])
+        out = np.abs(local) - space.model.geom_size[g]
+        ax = int(np.argmax(out))
+        if 0.0 < out[ax] < 1e-3 and np.all(np.delete(out, ax) < 0.0):
+            return g, np.sign(local[ax]) * R[:, ax]
+    raise AssertionError("point on no face")
+
+
+def test_push_direction_keeps_an_admissible_motion_and_steers_one_that_is_not(
+    space: StratifiedSpace,
+) -> None:
+    """The push direction is the asked object motion where every cone admits it, and a
+    motion the cone admits (first order) where the asked one leaves it."""
+    rng = np.random.default_rng(5)
+    steered = kept = 0
+    for _ in range(60):
+        q = space.random_config(rng, space.start_q)
+        pair = int(rng.choice(space.support_pairs))
+        motion = np.zeros(space.nv)
+        motion[space.object_cols] = rng.normal(size=3) * [0.05, 0.05, 0.5]
+        pr = space.place_contact(rng, space.with_object_of(q, space.start_q), pair, motion)
+        if pr is None:
+            continue
+        phi = space.proj.evaluate(pr.q)
+        cone = space._cone_data(pr.active)
+        if not cone:
+            continue
+        cols = space.all_cols
+        d = space._push_direction(cone, motion[cols], cols, phi)
+        if d is None:
+            continue
+        full = np.zeros(space.nv)
+        full[cols] = d
+        assert space._cone_ok(cone, full)
+        asked = np.zeros(space.nv)
+        asked[cols] = motion[cols]
+        if space._cone_ok(cone, asked) and np.allclose(d, motion[cols]):
+            kept += 1
+        else:
+            steered += 1
+    assert kept + steered >= 5
