@@ -79,6 +79,7 @@ class Geometry:
         ngp = len(g1)
         self.phi_gp = np.full(ngp, np.inf)  # (ngp,) per geom pair
         self.fromto = np.zeros((ngp, 6))  # witness points, valid where queried
+        self._fromto_rows = list(self.fromto)  # a view per row, made once
         self.phi = np.full(self.npairs, np.inf)  # (npairs,) per body pair
         self.queried = np.zeros(ngp, dtype=bool)
         self._last_normal = np.tile(np.array([0.0, 0.0, 1.0]), (self.npairs, 1))
@@ -125,14 +126,14 @@ class Geometry:
                 bound = np.sqrt(np.einsum("ij,ij->i", out, out)) - m.geom_rbound[o]
                 lb[ks] = np.maximum(lb[ks], bound)
         near = (lb < self.cutoff) | self.unbounded
-        self.phi_gp[:] = lb
+        phi_gp = self.phi_gp
+        phi_gp[:] = lb
         self.queried[:] = near
-        cutoff = self.cutoff
-        g1, g2, ft, phi_gp = self._g1_list, self._g2_list, self.fromto, self.phi_gp
-        idx = np.flatnonzero(near)
+        cutoff, g1, g2, rows = self.cutoff, self._g1_list, self._g2_list, self._fromto_rows
+        idx = np.flatnonzero(near).tolist()
         self.queries += len(idx)
-        for k in idx.tolist():
-            phi_gp[k] = mujoco.mj_geomDistance(m, d, g1[k], g2[k], cutoff, ft[k])
+        dist = mujoco.mj_geomDistance
+        phi_gp[idx] = [dist(m, d, g1[k], g2[k], cutoff, rows[k]) for k in idx]
         if len(phi_gp):
             self.phi[:] = np.minimum.reduceat(phi_gp, self.starts)
         self._phi_valid = True
