@@ -96,7 +96,8 @@ class Geometry:
     # ------------------------------------------------------------------ state
     def set_qpos(self, qpos: np.ndarray) -> None:
         """Place every body at `qpos` (nq,): kinematics and cdof, nothing more. Placing
-        the configuration already placed costs nothing."""
+        the configuration already placed costs nothing, so positions must be written
+        through this method only (`evaluate` trusts it to know the current state)."""
         if self._qpos is not None and np.array_equal(qpos, self._qpos):
             return
         self.data.qpos[:] = qpos

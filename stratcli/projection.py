@@ -68,18 +68,17 @@ class Projector:
         self.rejected = 0  # projections that did not converge, for the stats
         self.faults: dict[str, int] = {}  # ... by reason ("nan", "licq", "diverged", ...)
         self._any_stick = bool(np.any(self.stick))
-        # which pairs a move of only these tangent columns can change (set by the space):
-        # a robot-only move cannot bring the object nearer an obstacle, so such a gap
-        # being small is no reason to check the move's midpoint
-        self.fixed_cols: np.ndarray | None = None  # (nv,) bool: columns of the object
-        self.changes_without: np.ndarray | None = None  # (npairs,) pairs robot columns change
+        # set by the space: a move of the robot alone cannot bring the object nearer an
+        # obstacle, so such a gap being small is no reason to check the move's midpoint
+        self.object_col_mask: np.ndarray | None = None  # (nv,) bool: the object's columns
+        self.robot_pairs: np.ndarray | None = None  # (npairs,) bool: pairs the robot changes
 
     def _near(self, phi: np.ndarray, dq: np.ndarray) -> bool:
         """Whether a gap that the move dq (nv,) can change is within a few tolerances."""
         close = phi < 5.0 * self.contact_tol
-        if self.fixed_cols is not None and self.changes_without is not None:
-            if not np.any(dq[self.fixed_cols]):
-                close &= self.changes_without
+        if self.object_col_mask is not None and self.robot_pairs is not None:
+            if not np.any(dq[self.object_col_mask]):
+                close &= self.robot_pairs
         return bool(np.any(close))
 
     # ----------------------------------------------------------------- pieces

@@ -153,8 +153,8 @@ class StratifiedSpace:
                 if not self._moves_with(b, robot) and not self._moves_with_object(b):
                     static.update(g for g in geoms if int(m.geom_type[g]) == _BOX)
         self._static_boxes = sorted(static)
-        self.proj.fixed_cols = self._is_object_col.copy()
-        self.proj.changes_without = self.robot_pair.copy()
+        self.proj.object_col_mask = self._is_object_col.copy()
+        self.proj.robot_pairs = self.robot_pair.copy()
         self._jac = np.zeros((3, self.nv))
         # fixed directions in the object's coordinates that a push may turn toward when
         # the asked motion leaves a contact cone (deterministic: no generator in a move)
@@ -314,12 +314,12 @@ class StratifiedSpace:
     ) -> Projection | None:
         """Put the robot's nearest point of `pair` on a sampled surface point of the object.
 
-        The surface point is drawn on a face of one of the object's box geoms, a face
-        being likelier the better its inward normal admits the contact-point velocity
-        that the object motion `desired` (nv,) asks; it is held just outside the face (at
-        the contact offset). The robot's point is pinned to it by a projection over the
-        robot's columns (inverse kinematics of a point). None when the pair's object side
-        has no box geom or the placement fails.
+        The surface point is drawn on the faces of the object's box geoms by how well the
+        face's inward normal admits the velocity the object motion `desired` (nv,) gives
+        that point (`_face_point`); it is held just outside the face (at the contact
+        offset). The robot's point is pinned to it by inverse kinematics over the robot's
+        columns (its deepest point instead, where the body sinks into the object), then
+        settled. None when the pair's object side has no box geom or the placement fails.
         """
         boxes = self._object_boxes(pair)
         if not boxes:
