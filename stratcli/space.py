@@ -153,6 +153,14 @@ class StratifiedSpace:
                 if not self._moves_with(b, robot) and not self._moves_with_object(b):
                     static.update(g for g in geoms if int(m.geom_type[g]) == _BOX)
         self._static_boxes = sorted(static)
+        # how far each pair's robot body reaches from its frame: its geoms' far points
+        self._robot_reach = np.zeros(len(scene.pairs))
+        for i, p in enumerate(scene.pairs):
+            if self.object_side[i]:
+                g = list(p.geom_ids1 if self.object_side[i] == 2 else p.geom_ids2)
+                if g:
+                    far = np.linalg.norm(m.geom_pos[g], axis=1) + m.geom_rbound[g]
+                    self._robot_reach[i] = float(np.max(far))
         self.proj.object_col_mask = self._is_object_col.copy()
         self.proj.robot_pairs = self.robot_pair.copy()
         self._jac = np.zeros((3, self.nv))
@@ -333,12 +341,9 @@ class StratifiedSpace:
         p_rob = p1 if side == 2 else p2
         obj = np.zeros(self.nv)
         obj[self.object_cols] = desired[self.object_cols]
-        pspec = self.pairs[pair]
-        rgeoms = list(pspec.geom_ids1 if side == 2 else pspec.geom_ids2)
-        # how far the robot body reaches from its frame: its geoms' far points
-        m = self.model
-        reach = float(np.max(np.linalg.norm(m.geom_pos[rgeoms], axis=1) + m.geom_rbound[rgeoms]))
-        target = self._face_point(rng, boxes, b_obj, obj, float(self.cone_cos[pair]), reach)
+        target = self._face_point(
+            rng, boxes, b_obj, obj, float(self.cone_cos[pair]), float(self._robot_reach[pair])
+        )
         if target is None:
             return None
         l_rob = geo.to_local(b_rob, p_rob)
@@ -963,19 +968,13 @@ class StratifiedSpace:
         # obstacles within a few tolerances that only the object's motion can close
         near = np.flatnonzero(self.proj.apart & ~self.robot_pair & (phi < 5.0 * self.contact_tol))
         G = np.array([self.geo.gradient(j)[ob] for j in near.tolist()]).reshape(-1, len(ob))
-        Jo = [(J[:, ob], n_in, cosa, Jc[:, ob]) for _i, J, n_in, cosa, Jc, *_ in cone]
 
         def admissible(dd: np.ndarray) -> bool:
             if len(G) and np.any(G @ dd < -1e-9 * size):
                 return False
-            for J, n_in, cosa, Jc in Jo:
-                v = J @ dd
-                vn = float(np.linalg.norm(v))
-                if vn < 1e-12 or vn < 0.1 * float(np.linalg.norm(Jc @ dd)):
-                    return False
-                if float(v @ n_in) < (cosa + 0.03) * vn:
-                    return False
-            return True
+            full = np.zeros(self.nv)
+            full[ob] = dd
+            return self._cone_ok(cone, full, margin=0.03)
 
         def slid(dd: np.ndarray) -> np.ndarray:
             if not len(G):
@@ -1070,8 +1069,9 @@ class StratifiedSpace:
         out[oc] += corr
         return out
 
-    def _cone_ok(self, cone: list[ConeRow], step: np.ndarray) -> bool:
-        """Push, never pull, and never turn the object about the contact point."""
+    def _cone_ok(self, cone: list[ConeRow], step: np.ndarray, margin: float = 0.02) -> bool:
+        """Push, never pull, and never turn the object about the contact point; `margin`
+        is how far inside the cone (in cosine) the step must stay."""
         obj = np.zeros(self.nv)
         obj[self.object_cols] = step[self.object_cols]
         if float(np.max(np.abs(obj))) < 1e-10:
@@ -1086,7 +1086,7 @@ class StratifiedSpace:
                 return False
             # a margin inside the cone: the step is checked to first order, the plan is
             # re-checked on the finite motion
-            if float(v @ n_in) < (cosa + 0.02) * vn:
+            if float(v @ n_in) < (cosa + margin) * vn:
                 return False
         return True
 
