@@ -48,3 +48,24 @@ class PlannerConfig(BaseModel):
         description="probability that an extension grows the object's poses: it starts at the"
         " node whose object pose is nearest the target's and pushes toward it",
     )
+    guide: bool = Field(
+        True,
+        description="before the search, plan the object's path alone (its poses apart from"
+        " the obstacles, no robot) and aim object growths along it",
+    )
+    guide_bias: float = Field(
+        0.5,
+        ge=0,
+        le=1,
+        description="probability that an object growth aims at the guide's next pose past"
+        " the furthest one the tree has reached",
+    )
+    guide_clearance: float = Field(
+        0.005, gt=0, description="gap the guide keeps between the object and the obstacles [m]"
+    )
+    guide_spacing: float = Field(
+        0.05,
+        gt=0,
+        description="distance between the guide's poses; a node within half of it has"
+        " reached one [m, rotations scaled by the object's radius]",
+    )

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from stratcli.guide import ObjectGuide, plan_object_path
 from stratcli.space import Segment, StratifiedSpace, Waypoint
 from stratcli.stratum import State
 
@@ -115,6 +116,7 @@ class Planner:
         self._solved_node = -1
         self.placed: list[tuple[int, np.ndarray]] = []  # (pair, q) of contacts placed
         self.node_fails = np.zeros(cap, dtype=np.intp)  # object growths from here that failed
+        self.guide: ObjectGuide | None = None  # the object's path alone, planned in solve
 
     # ------------------------------------------------------------------ tree
     def _object_key(self, q: np.ndarray) -> bytes:
@@ -133,6 +135,8 @@ class Planner:
         self.goal_dist.append(gd)
         if gd <= 1.0 and self._solved_node < 0:
             self._solved_node = k
+        if self.guide is not None:
+            self.guide.update(self.space, state.q)
         return k
 
     def _add_segment(self, parent: int, seg: Segment, *, every: int = 6) -> int:
@@ -408,6 +412,13 @@ class Planner:
         time_limit = self.cfg.time_limit if time_limit is None else time_limit
         max_nodes = self.cfg.max_nodes if max_nodes is None else min(max_nodes, self.cfg.max_nodes)
         t0 = time.perf_counter()
+        cfg = self.cfg
+        if cfg.guide and len(s.object_cols) and s.goal.moves_object:
+            poses = plan_object_path(
+                s, self.rng, clearance=cfg.guide_clearance, spacing=cfg.guide_spacing
+            )
+            if poses is not None:
+                self.guide = ObjectGuide(poses, cfg.guide_spacing)
         start = s.state_at(s.start_q)
         self._add(-1, (Waypoint(start, "start"),))
         status = Status.SOLVED
@@ -419,7 +430,9 @@ class Planner:
                 status = Status.NODE_LIMIT
                 break
             target, target_active = self._sample_target()
-            if len(s.object_cols) and self.rng.random() < self.cfg.object_focus:
+            if len(s.object_cols) and self.rng.random() < cfg.object_focus:
+                if self.guide is not None and self.rng.random() < cfg.guide_bias:
+                    target = s.with_object_of(target, self.guide.next_pose(self.rng))
                 self._grow_object(target)
             else:
                 self._extend(self._nearest(target), target, target_active)

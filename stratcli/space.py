@@ -161,6 +161,16 @@ class StratifiedSpace:
                 if g:
                     far = np.linalg.norm(m.geom_pos[g], axis=1) + m.geom_rbound[g]
                     self._robot_reach[i] = float(np.max(far))
+        # the object against what neither robot nor object moves (a block and the
+        # obstacles): its own small geometry, for the object's path alone (`guide`)
+        self._fixed_pairs = [
+            p for i, p in enumerate(scene.pairs) if self.object_side[i] and not self.robot_pair[i]
+        ]
+        self._fixed_geo = (
+            Geometry(m, self._fixed_pairs, cutoff=2.0 * cfg.guide_clearance + 0.01)
+            if self._fixed_pairs
+            else None
+        )
         self.proj.object_col_mask = self._is_object_col.copy()
         self.proj.robot_pairs = self.robot_pair.copy()
         self._jac = np.zeros((3, self.nv))
@@ -494,6 +504,25 @@ class StratifiedSpace:
             dq[cols] = step
             q = self.proj.clip(self.geo.integrate(q, dq))
         return q
+
+    def object_clearance(self, q: np.ndarray) -> float:
+        """Smallest gap [m] between the object at q's pose and what never moves (the
+        obstacles it must stay apart from); inf where there is nothing of the kind. Gaps
+        beyond twice `guide_clearance` read as a lower bound."""
+        if self._fixed_geo is None:
+            return math.inf
+        self._fixed_geo.set_qpos(q)
+        return float(np.min(self._fixed_geo.evaluate()))
+
+    def random_object_pose(self, rng: np.random.Generator, base: np.ndarray) -> np.ndarray:
+        """base with only its object coordinates drawn uniformly within their limits."""
+        return self.with_object_of(base, self.random_config(rng, base))
+
+    def object_step(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """q moved by the object part of the tangent vector dq (robot held)."""
+        d = np.zeros(self.nv)
+        d[self.object_cols] = dq[self.object_cols]
+        return self.geo.integrate(q, d)
 
     def perturb(self, rng: np.random.Generator, q: np.ndarray, spread: float) -> np.ndarray:
         """q with its robot coordinates moved by Gaussian noise of `spread`, within limits."""
