@@ -54,7 +54,7 @@ class PlannerConfig(BaseModel):
         " the obstacles, no robot) and aim object growths along it",
     )
     guide_bias: float = Field(
-        0.5,
+        0.8,
         ge=0,
         le=1,
         description="probability that an object growth aims at the guide's next pose past"
