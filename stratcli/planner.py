@@ -26,6 +26,7 @@ from stratcli.stratum import State
 __all__ = ["Status", "PlanStats", "PlanResult", "Planner", "walk_counts"]
 
 _LEAF_FAILS = 4  # object growths from one pose that moved nothing before it is passed over
+_PUSH_FAILS = 2  # pushes from one node that moved nothing before it pushes no more
 
 
 class Status(enum.Enum):
@@ -116,6 +117,7 @@ class Planner:
         self._solved_node = -1
         self.placed: list[tuple[int, np.ndarray]] = []  # (pair, q) of contacts placed
         self.node_fails = np.zeros(cap, dtype=np.intp)  # object growths from here that failed
+        self.push_fails = np.zeros(cap, dtype=np.intp)  # pushes from this node that moved nothing
         self.guide: ObjectGuide | None = None  # the object's path alone, planned in solve
 
     # ------------------------------------------------------------------ tree
@@ -247,7 +249,7 @@ class Planner:
         best, best_score = -1, 0.0
         for k in leaf[-8:]:
             st = self.states[k]
-            if s.supported(st.active):
+            if s.supported(st.active) and self.push_fails[k] < _PUSH_FAILS:
                 score = s.push_alignment(st.q, st.active, desired)
                 if score > best_score:
                     best, best_score = k, score
@@ -259,6 +261,7 @@ class Planner:
             if seg.waypoints:
                 self._add_segment(best, seg)
                 return
+            self.push_fails[best] += 1
         if all(self.states[k].active for k in leaf):
             k = leaf[-1]
             st = self.states[k]

@@ -43,4 +43,7 @@ planner:
   step: 0.03
   time_limit: 30.0
   cutoff: 0.05
+  # most growths push the block along its guide (measured: 0.9 solved 24/24 of a
+  # 24-seed 20 s scratch bench, 0.7 23/24, 1.0 20/24)
+  object_focus: 0.9
 seed: 0
