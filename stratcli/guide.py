@@ -86,13 +86,15 @@ def plan_object_path(
     spacing: float,
     max_iter: int = 1500,
     shortcuts: int = 60,
+    start: np.ndarray | None = None,
 ) -> np.ndarray | None:
-    """Object poses (G, nq) from the start's to the goal's, or None if none was found.
+    """Object poses (G, nq) from the start's (or `start`'s) to the goal's, or None if
+    none was found.
 
     Every pose keeps `clearance` from the obstacles (less where the start or the goal
     itself is closer). The robot coordinates of every row are the start's.
     """
-    start = space.start_q.copy()
+    start = space.start_q.copy() if start is None else space.with_object_of(space.start_q, start)
     goal = space.goal.apply(start)
     clearance = min(clearance, space.object_clearance(start), space.object_clearance(goal))
     clearance = max(clearance, 0.0)

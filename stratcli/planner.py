@@ -27,6 +27,7 @@ __all__ = ["Status", "PlanStats", "PlanResult", "Planner", "walk_counts"]
 
 _LEAF_FAILS = 4  # object growths from one pose that moved nothing before it is passed over
 _PUSH_FAILS = 2  # pushes from one node that moved nothing before it pushes no more
+_GUIDE_STALL = 30  # growths toward the guide without progress before it is planned anew
 
 
 class Status(enum.Enum):
@@ -60,6 +61,7 @@ class PlanStats:
     faults: dict[str, int] = field(default_factory=dict)  # rejected projections by reason
     goal_distance: float = 0.0
     moves: dict[str, int] = field(default_factory=dict)  # segments tried, by move and end
+    guides: int = 0  # object paths planned (the first, then one per stall)
 
 
 @dataclass(frozen=True)
@@ -119,6 +121,7 @@ class Planner:
         self.node_fails = np.zeros(cap, dtype=np.intp)  # object growths from here that failed
         self.push_fails = np.zeros(cap, dtype=np.intp)  # pushes from this node that moved nothing
         self.guide: ObjectGuide | None = None  # the object's path alone, planned in solve
+        self._guide_stall = 0  # growths aimed at the guide since it last advanced
 
     # ------------------------------------------------------------------ tree
     def _object_key(self, q: np.ndarray) -> bytes:
@@ -137,8 +140,8 @@ class Planner:
         self.goal_dist.append(gd)
         if gd <= 1.0 and self._solved_node < 0:
             self._solved_node = k
-        if self.guide is not None:
-            self.guide.update(self.space, state.q)
+        if self.guide is not None and self.guide.update(self.space, state.q):
+            self._guide_stall = 0
         return k
 
     def _add_segment(self, parent: int, seg: Segment, *, every: int = 6) -> int:
@@ -422,6 +425,7 @@ class Planner:
             )
             if poses is not None:
                 self.guide = ObjectGuide(poses, cfg.guide_spacing)
+                self.stats.guides += 1
         start = s.state_at(s.start_q)
         self._add(-1, (Waypoint(start, "start"),))
         status = Status.SOLVED
@@ -435,6 +439,9 @@ class Planner:
             target, target_active = self._sample_target()
             if len(s.object_cols) and self.rng.random() < cfg.object_focus:
                 if self.guide is not None and self.rng.random() < cfg.guide_bias:
+                    self._guide_stall += 1
+                    if self._guide_stall > _GUIDE_STALL:
+                        self._replan_guide()
                     target = s.with_object_of(target, self.guide.next_pose(self.rng))
                 self._grow_object(target)
             else:
@@ -454,6 +461,25 @@ class Planner:
         st.faults = dict(sorted(s.proj.faults.items()))
         st.goal_distance = 0.0 if status is Status.SOLVED else float(self.goal_dist[end])
         return PlanResult(status, path, st)
+
+    def _replan_guide(self) -> None:
+        """Plan the object's path anew from the node nearest the furthest pose reached:
+        the next poses of the old one may be poses the robot cannot push the object to."""
+        s, cfg, g = self.space, self.cfg, self.guide
+        assert g is not None
+        self._guide_stall = 0
+        N = len(self.states)
+        i = int(np.argmin(s.object_distances(self.Q[:N], g.poses[g.reached])))
+        poses = plan_object_path(
+            s,
+            self.rng,
+            clearance=cfg.guide_clearance,
+            spacing=cfg.guide_spacing,
+            start=self.Q[i],
+        )
+        if poses is not None:
+            self.guide = ObjectGuide(poses, cfg.guide_spacing)
+            self.stats.guides += 1
 
     def _path_to(self, k: int) -> tuple[Waypoint, ...]:
         chain = []
