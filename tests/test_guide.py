@@ -69,3 +69,15 @@ def test_guide_progress_advances_only_near_its_next_poses() -> None:
     rng = np.random.default_rng(0)
     picks = {int(np.argmin(s.object_distances(poses, g.next_pose(rng)))) for _ in range(20)}
     assert picks == {4, 5}
+
+
+def test_guide_planned_anew_starts_where_it_is_asked_to() -> None:
+    s = _space(TASKS / "planar_push.yaml")
+    first = plan_object_path(s, np.random.default_rng(0), clearance=0.005, spacing=0.03)
+    assert first is not None
+    mid = first[len(first) // 2]
+    again = plan_object_path(s, np.random.default_rng(1), clearance=0.005, spacing=0.03, start=mid)
+    assert again is not None
+    assert s.object_distances(again[:1], mid)[0] < 1e-9
+    assert s.object_distances(again[-1:], s.goal.apply(s.start_q))[0] < 1e-9
+    assert np.all(again[:, s.robot_cols] == s.start_q[s.robot_cols])
