@@ -91,4 +91,9 @@ planner:
   reach: 0.03
   standoff: 0.01
   time_limit: 60.0
+  # the guide (the cube's turn alone, start to goal) in poses about 10 degrees apart (the
+  # cube's radius is 55 mm): the default 5 cm would be three poses 50 degrees apart.
+  # 8 seeds, 30 s: 2 solved by the planner (their plans still fail strat check's cone),
+  # median goal distance 5.8, against 0 solved and 5.6 with the default
+  guide_spacing: 0.01
 seed: 0
