@@ -270,7 +270,10 @@ class Planner:
             st = self.states[k]
             seg = s.break_contact(st, int(self.rng.choice(st.active)))
             self._record("break", seg)
-            if not seg.waypoints or self._solved_node >= 0:
+            if not seg.waypoints:
+                self.node_fails[leaf] += 1  # a pose that cannot let go counts as one too
+                return
+            if self._solved_node >= 0:
                 return
             i = self._add_segment(k, seg)
         self._touch_and_push(i, target)
