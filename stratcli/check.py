@@ -157,6 +157,22 @@ class _Pair:
     object_side: int  # 2: body2 carries a passive joint, 1: body1 does, 0: neither
 
 
+def effective_normal(Jo: np.ndarray, n: np.ndarray, rel_tol: float = 1e-4) -> np.ndarray:
+    """The part of the normal n (3,) in the range of Jo (3, k), the velocities the
+    object's coordinates give a contact point: the only part along which they can push.
+
+    Jo comes from finite differences (steps of 1e-6), so a direction the object cannot
+    move the point along (the radius of a ball joint's fixed centre) shows up as a
+    singular value about 1e-6 of the largest, not zero: directions below `rel_tol` of
+    the largest singular value are not in the range.
+    """
+    U, sv, _vt = np.linalg.svd(Jo, full_matrices=False)
+    if not len(sv) or sv[0] <= 0.0:
+        return np.zeros(3)
+    B = U[:, sv > rel_tol * sv[0]]
+    return B @ (B.T @ n)
+
+
 @dataclass
 class _Eval:
     """Gaps of every pair at one configuration, with the argmin witness points and poses."""
@@ -495,8 +511,7 @@ class _Checker:
         local = e0.xmat[body].reshape(3, 3).T @ (p_obj - e0.xpos[body])
         # only the part of the normal along which the object's coordinates can move the
         # contact point pushes (a hand resting on top of a planar block has none)
-        Jo = self._motion_range(q0, body, local)
-        n_eff = Jo @ np.linalg.lstsq(Jo, n, rcond=1e-9)[0]
+        n_eff = effective_normal(self._motion_range(q0, body, local), n)
         if float(np.linalg.norm(n_eff)) < 0.3:
             return
         n = n_eff / float(np.linalg.norm(n_eff))

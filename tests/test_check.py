@@ -13,7 +13,7 @@ from typing import Any
 import mujoco
 import pytest
 
-from stratcli.check import CheckReport, check_plan
+from stratcli.check import CheckReport, check_plan, effective_normal
 from stratcli.errors import PlanError
 from stratcli.plan import (
     BallGoalRecord,
@@ -500,3 +500,28 @@ def test_results_keep_the_plan_of_every_trial_with_its_model() -> None:
                 assert path in RESULT_PLANS, f"{trials}: seed {record['seed']}: no {path}"
     for path in RESULT_PLANS:
         assert plan_model_path(load_plan(path), path).is_file(), f"{path}: its model is missing"
+
+
+def test_effective_normal_drops_what_finite_differences_leave_of_a_fixed_centre() -> None:
+    """A point of a body turning about a fixed centre moves only across its radius: the
+    finite-difference velocities span that plane up to noise of about 1e-6, and the part
+    of the normal along the radius must not count (it once did, with a 1e-9 cut-off, and
+    the LEAP cube's tip cones were judged against the whole normal)."""
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    r = np.array([0.3, -0.5, 0.1])
+    r /= np.linalg.norm(r)
+    omega = rng.normal(size=(3, 3))
+    Jo = np.cross(omega.T, r).T * 0.03  # columns: omega_k x r, all across the radius
+    Jo += 1e-8 * rng.normal(size=Jo.shape)  # finite-difference noise
+    n = 0.6 * r + 0.8 * np.cross(r, [0.0, 0.0, 1.0]) / np.linalg.norm(np.cross(r, [0, 0, 1.0]))
+    n_eff = effective_normal(Jo, n)
+    assert abs(float(n_eff @ r)) < 1e-6
+    assert abs(float(np.linalg.norm(n_eff)) - 0.8) < 1e-6
+    # a planar block: x, y and yaw move a side point every way in the plane, not up
+    Jp = np.array([[1.0, 0.0, -0.02], [0.0, 1.0, 0.05], [0.0, 0.0, 0.0]])
+    np.testing.assert_allclose(
+        effective_normal(Jp, np.array([0.6, 0.0, 0.8])), [0.6, 0, 0], atol=1e-12
+    )
+    np.testing.assert_allclose(effective_normal(np.eye(3), n), n, atol=1e-12)
