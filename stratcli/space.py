@@ -172,7 +172,6 @@ class StratifiedSpace:
             else None
         )
         self.proj.object_col_mask = self._is_object_col.copy()
-        self.cone_ambiguous = False  # the last _cone_data met a contact on a box's edge
         self.proj.robot_pairs = self.robot_pair.copy()
         self._jac = np.zeros((3, self.nv))
         # fixed directions in the object's coordinates that a push may turn toward when
@@ -728,8 +727,6 @@ class StratifiedSpace:
             if P is None:
                 return Segment(tuple(wps), "licq")
             cone = self._cone_data(active) if object_free else None
-            if cone is not None and self.cone_ambiguous:
-                return Segment(tuple(wps), "cone")
             points = self._cone_points(cone) if cone else []
             d = P @ delta
             d = self._slide(rows.J, phi, d, delta, cols, steer_winv, active, avoid)
@@ -896,10 +893,7 @@ class StratifiedSpace:
         obj = np.zeros(self.nv)
         obj[self.object_cols] = desired[self.object_cols]
         worst = np.inf
-        cone = self._cone_data(active)
-        if self.cone_ambiguous:
-            return -1.0
-        for _i, J, n_in, cosa, *_ in cone:
+        for _i, J, n_in, cosa, *_ in self._cone_data(active):
             v = J @ obj
             vn = float(np.linalg.norm(v))
             if vn < 1e-12:
@@ -922,7 +916,6 @@ class StratifiedSpace:
         point in the world (3,))."""
         out = []
         geo = self.geo
-        self.cone_ambiguous = False
         for i in active:
             side = self.object_side[i]
             if side == 0:
@@ -942,28 +935,11 @@ class StratifiedSpace:
             # `strat check` skips a contact below 0.3 at its own witness points; a lower
             # bar here keeps every contact it tests tested by the planner too
             if ne < 0.15:
-                # on a face, the object's motions cannot move the contact along its
-                # normal (a hand on top of a planar block): no cone. On an edge or a
-                # corner of a box the normal is not defined, and `strat check` may take a
-                # face's there: the cone cannot be judged, so no motion is admitted
-                self.cone_ambiguous |= self._on_edge(i, p_o)
                 continue
             com = geo.data.xpos[body].copy()
             Jc = geo.point_jacobian(body, com)
             out.append((i, J, n_eff / ne, self.cone_cos[i], Jc, body, p_o))
         return out
-
-    def _on_edge(self, i: int, p_o: np.ndarray, tol: float = 1e-4) -> bool:
-        """Whether pair i's witness point on the object lies on an edge or a corner of a
-        box geom (within `tol` [m] of two or more of its faces)."""
-        geo = self.geo
-        k = geo.argmin(i)
-        g = int(geo.g2[k] if self.object_side[i] == 2 else geo.g1[k])
-        if int(self.model.geom_type[g]) != _BOX:
-            return False
-        R = geo.data.geom_xmat[g].reshape(3, 3)
-        local = R.T @ (p_o - geo.data.geom_xpos[g])
-        return int(np.sum(np.abs(np.abs(local) - self.model.geom_size[g]) < tol)) >= 2
 
     def _cone_points(
         self, cone: list[ConeRow]
@@ -982,8 +958,6 @@ class StratifiedSpace:
         for a, b in zip(qs, qs[1:], strict=False):
             self.proj.evaluate(a)
             pts = self._cone_points(self._cone_data(active))
-            if self.cone_ambiguous:
-                return False
             self.proj.evaluate(b)
             if pts and not self._cone_finite_ok(pts):
                 return False
