@@ -48,6 +48,11 @@ class PlannerConfig(BaseModel):
         description="probability that an extension grows the object's poses: it starts at the"
         " node whose object pose is nearest the target's and pushes toward it",
     )
+    breaks: bool = Field(
+        True,
+        description="whether the planner may break a contact; false is an ablation: a task"
+        " that needs a regrasp cannot be solved without",
+    )
     guide: bool = Field(
         True,
         description="before the search, plan the object's path alone (its poses apart from"

@@ -219,7 +219,7 @@ class Planner:
             return
         # 3. break a contact the target does not hold
         extra = [j for j in node.active if j not in target_active]
-        if extra:
+        if extra and self.cfg.breaks:
             j = int(self.rng.choice(extra))
             seg = s.break_contact(node, j)
             self._record("break", seg)
@@ -266,6 +266,9 @@ class Planner:
                 return
             self.push_fails[best] += 1
         if all(self.states[k].active for k in leaf):
+            if not self.cfg.breaks:
+                self.node_fails[leaf] += 1  # held contacts only: nothing to touch anew with
+                return
             k = leaf[-1]
             st = self.states[k]
             seg = s.break_contact(st, int(self.rng.choice(st.active)))

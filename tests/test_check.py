@@ -456,7 +456,10 @@ KNOWN_VIOLATIONS: dict[str, str] = {}
 # The LEAP cube's plans (not committed; unsolved paths to the closest node) are a known
 # defect of issue 4: the planner's cone test lets a sticking fingertip on the turning cube
 # move its contact point 80-104 degrees off the face normal against the 80 degree cone.
-KNOWN_BAD_TASKS = {"cube": "issue 4: fingertip cone on the turning cube, 80-104 deg off normal"}
+KNOWN_BAD_TASKS = {
+    "cube": "issue 4: sticking anchors 1.0-1.5 mm apart (tolerance 1 mm) on the first step of"
+    " some breaks (7 of 48 plans at f214ec4)"
+}
 
 
 def _result_param(path: Path) -> object:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import os
@@ -12,7 +13,9 @@ import numpy as np
 import pytest
 
 from stratcli.goal import Goal, quat_angle
+from stratcli.planner import walk_counts
 from stratcli.scene import load_scene
+from stratcli.solve import plan_scene
 from stratcli.space import StratifiedSpace
 from stratcli.stratum import licq_rank, stack_rows
 
@@ -220,3 +223,25 @@ def test_two_sticking_fingertips_leave_a_leaf_of_dimension_13(space: StratifiedS
     np.testing.assert_allclose(rows.h, 0.0, atol=1e-9)  # recorded where they are
     rank = licq_rank(rows.J)
     assert rank == 6 and space.n - rank == space.n - len(state.active) - 2 * 2 == 13
+
+
+# a seed `strat bench tasks/cube.yaml --trials 48 --time-limit 60` solved in 17.5 s
+GAIT_SEED = 7
+
+
+def test_the_gait_is_forced_without_breaks_the_cube_does_not_turn_120_degrees() -> None:
+    """The regrasp is forced: with breaks forbidden (`planner.breaks: false`, an
+    ablation) the planner does not reach the goal in 40 s and its closest plan breaks
+    nothing; the same seed with breaks allowed reaches it, breaking fingertip contacts on
+    the way. Not a timing test: the second run ends when it solves (then its tree is the
+    seed's), the limit of 150 s only bounds a failure."""
+    scene = load_scene(TASK)
+    held = dataclasses.replace(scene, planner=scene.planner.model_copy(update={"breaks": False}))
+    stuck = plan_scene(held, seed=GAIT_SEED, time_limit=40.0)
+    assert not stuck.solved
+    assert walk_counts(stuck.path)[1] == 0  # no break on the way to its closest node
+    assert stuck.stats.goal_distance > 1.0
+    gait = plan_scene(scene, seed=GAIT_SEED, time_limit=150.0)
+    assert gait.solved, gait.status
+    makes, breaks, _ = walk_counts(gait.path)
+    assert breaks >= 1 and makes >= breaks + 2  # regrasps, and two tips hold at the end
