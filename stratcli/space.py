@@ -607,6 +607,7 @@ class StratifiedSpace:
         cfg = self.cfg
         rest = tuple(i for i in state.active if i != pair)
         anchors = tuple(a for a in state.anchors if a.pair != pair)
+        pin = state.anchor_of(pair)
         cols = self.robot_cols
         winv = 1.0 / self.weights[cols]
         q = state.q.copy()
@@ -616,7 +617,12 @@ class StratifiedSpace:
         for _ in range(20):
             g = self.geo.gradient(pair)[cols]
             rows = stack_rows(self.geo, rest, anchors, cols, self.offset)
-            P = tangent_projector(rows.J, winv)
+            J = rows.J
+            if pin is not None and phi[pair] <= self.contact_tol:
+                # a sticking contact lets go by lifting off its point: while it is still
+                # in contact its recorded points must not slide apart
+                J = np.vstack([J, self._slip_rows(pair, pin, cols)])
+            P = tangent_projector(J, winv)
             if P is None:
                 return Segment(tuple(wps), "licq")
             d = P @ (winv * g)  # steepest ascent of phi_pair within the remaining stratum
@@ -663,6 +669,19 @@ class StratifiedSpace:
             if pair not in act and phi[pair] >= goal_gap:
                 return Segment(tuple(wps), "broken")
         return Segment(tuple(wps), "stuck")
+
+    def _slip_rows(self, pair: int, anchor: Anchor, cols: np.ndarray) -> np.ndarray:
+        """(<= 2, len(cols)): the velocity of a sticking pair's recorded points apart from
+        each other across its normal (the slip a lift-off must not have); a row the
+        coordinates cannot change (across a planar task's plane) is left out."""
+        geo = self.geo
+        b1, b2 = int(geo.body1[pair]), int(geo.body2[pair])
+        w1 = geo.to_world(b1, anchor.local1)
+        w2 = geo.to_world(b2, anchor.local2)
+        J = (geo.point_jacobian(b1, w1) - geo.point_jacobian(b2, w2))[:, cols]
+        _p1, _p2, n = geo.witness(pair)
+        rows = np.linalg.svd(n[None, :])[2][1:] @ J  # two unit vectors across the normal
+        return rows[np.abs(rows).max(axis=1) > 1e-9 * max(1.0, float(np.abs(J).max()))]
 
     def within(
         self,
