@@ -9,6 +9,8 @@ is"), at a place whose contact cone admits the motion the target asks of the obj
 Most extensions of a scene with a passive object (`object_focus`) grow the object's poses
 instead: they start at the node whose object pose is nearest the target's and push from
 there, touching the object anew (after a break) where no held contact can push that way.
+Most of those growths aim at the next pose of a guide: the object's path alone, planned
+before the search (`stratcli.guide`) and planned anew when the tree stops advancing on it.
 """
 
 from __future__ import annotations

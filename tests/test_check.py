@@ -457,8 +457,8 @@ KNOWN_VIOLATIONS: dict[str, str] = {}
 # defect of issue 4: the planner's cone test lets a sticking fingertip on the turning cube
 # move its contact point 80-104 degrees off the face normal against the 80 degree cone.
 KNOWN_BAD_TASKS = {
-    "cube": "issue 4: sticking anchors 1.0-1.5 mm apart (tolerance 1 mm) on the first step of"
-    " some breaks (7 of 48 plans at f214ec4)"
+    "cube": "issue 4: sticking anchors up to 0.04 mm beyond the 1 mm tolerance on the first"
+    " step of some breaks (2 of 48 plans at 436901e)"
 }
 
 
