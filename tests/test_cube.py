@@ -225,8 +225,8 @@ def test_two_sticking_fingertips_leave_a_leaf_of_dimension_13(space: StratifiedS
     assert rank == 6 and space.n - rank == space.n - len(state.active) - 2 * 2 == 13
 
 
-# a seed `strat bench tasks/cube.yaml --trials 48 --time-limit 60` solved in 17.5 s
-GAIT_SEED = 7
+# a seed `strat bench tasks/cube.yaml --trials 48 --time-limit 60` solved in 16.8 s (at 436901e)
+GAIT_SEED = 47
 
 
 def test_the_gait_is_forced_without_breaks_the_cube_does_not_turn_120_degrees() -> None:
