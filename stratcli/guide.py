@@ -57,13 +57,17 @@ class ObjectGuide:
         return self.poses[min(k, len(self.poses) - 1)]
 
 
+def _dist(space: StratifiedSpace, qa: np.ndarray, qb: np.ndarray) -> float:
+    """Object distance from qa's pose to qb's (the metric of `object_distances`)."""
+    return float(space.object_distances(qb[None, :], qa)[0])
+
+
 def _clear_segment(
     space: StratifiedSpace, qa: np.ndarray, qb: np.ndarray, clearance: float, res: float
 ) -> bool:
     """Whether the object's straight move qa -> qb keeps `clearance` (checked every `res`)."""
     d = space.difference(qa, qb)
-    length = float(space.object_distances(qb[None, :], qa)[0])
-    n = max(1, int(np.ceil(length / res)))
+    n = max(1, int(np.ceil(_dist(space, qa, qb) / res)))
     for t in range(1, n + 1):
         if space.object_clearance(space.object_step(qa, d * (t / n))) < clearance:
             return False
@@ -72,7 +76,7 @@ def _clear_segment(
 
 def _steer(space: StratifiedSpace, qa: np.ndarray, qb: np.ndarray, step: float) -> np.ndarray:
     """qa moved toward qb by at most `step` in the object metric."""
-    length = float(space.object_distances(qb[None, :], qa)[0])
+    length = _dist(space, qa, qb)
     if length <= step:
         return qb.copy()
     return space.object_step(qa, space.difference(qa, qb) * (step / length))
@@ -127,7 +131,7 @@ def plan_object_path(
             kb = extend(b, qk)
             if kb < 0:
                 break
-            if float(space.object_distances(trees[b][kb][None, :], qk)[0]) < 1e-9:
+            if _dist(space, qk, trees[b][kb]) < 1e-9:
                 joint = (k, kb) if a == 0 else (kb, k)
                 break
         if joint is not None:
@@ -171,8 +175,7 @@ def _resample(space: StratifiedSpace, path: list[np.ndarray], spacing: float) ->
     """The path's poses every `spacing` along it (its ends kept)."""
     out = [path[0]]
     for qa, qb in zip(path, path[1:], strict=False):
-        length = float(space.object_distances(qb[None, :], qa)[0])
-        n = max(1, int(np.ceil(length / spacing)))
+        n = max(1, int(np.ceil(_dist(space, qa, qb) / spacing)))
         d = space.difference(qa, qb)
         out.extend(space.object_step(qa, d * (t / n)) for t in range(1, n + 1))
     return np.asarray(out)

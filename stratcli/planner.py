@@ -63,7 +63,6 @@ class PlanStats:
     faults: dict[str, int] = field(default_factory=dict)  # rejected projections by reason
     goal_distance: float = 0.0
     moves: dict[str, int] = field(default_factory=dict)  # segments tried, by move and end
-    guides: int = 0  # object paths planned (the first, then one per stall)
 
 
 @dataclass(frozen=True)
@@ -428,12 +427,7 @@ class Planner:
         t0 = time.perf_counter()
         cfg = self.cfg
         if cfg.guide and len(s.object_cols) and s.goal.moves_object:
-            poses = plan_object_path(
-                s, self.rng, clearance=cfg.guide_clearance, spacing=cfg.guide_spacing
-            )
-            if poses is not None:
-                self.guide = ObjectGuide(poses, cfg.guide_spacing)
-                self.stats.guides += 1
+            self._plan_guide(s.start_q)
         start = s.state_at(s.start_q)
         self._add(-1, (Waypoint(start, "start"),))
         status = Status.SOLVED
@@ -470,24 +464,28 @@ class Planner:
         st.goal_distance = 0.0 if status is Status.SOLVED else float(self.goal_dist[end])
         return PlanResult(status, path, st)
 
-    def _replan_guide(self) -> None:
-        """Plan the object's path anew from the node nearest the furthest pose reached:
-        the next poses of the old one may be poses the robot cannot push the object to."""
-        s, cfg, g = self.space, self.cfg, self.guide
-        assert g is not None
-        self._guide_stall = 0
-        N = len(self.states)
-        i = int(np.argmin(s.object_distances(self.Q[:N], g.poses[g.reached])))
+    def _plan_guide(self, start: np.ndarray) -> None:
+        """Plan the object's path alone from start's object pose to the goal's; the guide
+        is kept as it was when none is found."""
+        cfg = self.cfg
         poses = plan_object_path(
-            s,
+            self.space,
             self.rng,
             clearance=cfg.guide_clearance,
             spacing=cfg.guide_spacing,
-            start=self.Q[i],
+            start=start,
         )
         if poses is not None:
             self.guide = ObjectGuide(poses, cfg.guide_spacing)
-            self.stats.guides += 1
+
+    def _replan_guide(self) -> None:
+        """Plan the object's path anew from the node nearest the furthest pose reached:
+        the next poses of the old one may be poses the robot cannot push the object to."""
+        s, g = self.space, self.guide
+        assert g is not None
+        self._guide_stall = 0
+        N = len(self.states)
+        self._plan_guide(self.Q[int(np.argmin(s.object_distances(self.Q[:N], g.poses[g.reached])))])
 
     def _path_to(self, k: int) -> tuple[Waypoint, ...]:
         chain = []

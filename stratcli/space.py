@@ -163,13 +163,11 @@ class StratifiedSpace:
                     self._robot_reach[i] = float(np.max(far))
         # the object against what neither robot nor object moves (a block and the
         # obstacles): its own small geometry, for the object's path alone (`guide`)
-        self._fixed_pairs = [
+        fixed = [
             p for i, p in enumerate(scene.pairs) if self.object_side[i] and not self.robot_pair[i]
         ]
         self._fixed_geo = (
-            Geometry(m, self._fixed_pairs, cutoff=2.0 * cfg.guide_clearance + 0.01)
-            if self._fixed_pairs
-            else None
+            Geometry(m, fixed, cutoff=2.0 * cfg.guide_clearance + 0.01) if fixed else None
         )
         self.proj.object_col_mask = self._is_object_col.copy()
         self.proj.robot_pairs = self.robot_pair.copy()
