@@ -26,21 +26,32 @@ class Geometry:
     """Signed distances, witness points and gradients for a fixed list of body pairs.
 
     A pair's phi is the minimum over its geom pairs of `mj_geomDistance`. Geom pairs whose
-    bounding spheres are farther apart than `cutoff` (or, for a box, whose other geom's
-    bounding sphere is that far from the box) are never queried: their phi is that lower
-    bound, which is all a gap check needs.
+    bounding spheres are farther apart than their pair's cut-off (or, for a box, whose
+    other geom's bounding sphere is that far from the box) are never queried: their phi is
+    that lower bound, which is all a gap check needs.
 
     Args:
         model: the compiled model.
         pairs: the task's body pairs; their geom ids are flattened once here.
         cutoff: distance beyond which pairs are not queried [m].
+        apart_cutoff: a smaller cut-off for the pairs that must stay apart (never
+            contacts), whose gap matters only near zero; None: `cutoff` for every pair.
     """
 
-    def __init__(self, model: mujoco.MjModel, pairs: Sequence[PairSpec], *, cutoff: float):
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        pairs: Sequence[PairSpec],
+        *,
+        cutoff: float,
+        apart_cutoff: float | None = None,
+    ):
         self.model = model
         self.data = mujoco.MjData(model)
         self.cutoff = float(cutoff)
         self.npairs = len(pairs)
+        far = self.cutoff if apart_cutoff is None else min(self.cutoff, float(apart_cutoff))
+        self.pair_cutoff = np.array([self.cutoff if p.contact else far for p in pairs])
         g1: list[int] = []
         g2: list[int] = []
         starts: list[int] = []
@@ -54,6 +65,8 @@ class Geometry:
         self.g2 = np.array(g2, dtype=np.intp)
         self.starts = np.array(starts, dtype=np.intp)
         self.ends = np.append(self.starts[1:], len(g1)).astype(np.intp)
+        self.cut_gp = np.repeat(self.pair_cutoff, self.ends - self.starts)  # (ngp,)
+        self._cut_list = self.cut_gp.tolist()
         self._g1_list = g1
         self._g2_list = g2
         self.body1 = np.array([p.body1_id for p in pairs], dtype=np.intp)
@@ -73,10 +86,17 @@ class Geometry:
         # a box's lower bound is the distance from the other geom's bounding sphere to the
         # box itself, far tighter than two spheres for a table or a long obstacle
         isbox = gt == _BOX
-        self._box2 = np.flatnonzero(isbox[self.g2])  # geom pairs whose geom 2 is a box
-        self._box1 = np.flatnonzero(isbox[self.g1] & ~isbox[self.g2])
+        self._isbox = isbox[self.g1] | isbox[self.g2]  # geom pairs with a box
+        self._box_of = np.where(isbox[self.g2], self.g2, self.g1)  # geom 2 if both are
+        self._other_of = np.where(isbox[self.g2], self.g1, self.g2)
+        self._sizes = self.ends - self.starts
+        # bounding body pairs first pays where a body pair has many geom pairs (a hand
+        # of boxes: 14 on average); with a few, it costs more numpy calls than it saves
+        self._cull = len(g1) >= 4 * max(self.npairs, 1)
+        self._init_spheres(pairs)
         self._box_size = model.geom_size
         ngp = len(g1)
+        self._all = np.arange(ngp)
         self.phi_gp = np.full(ngp, np.inf)  # (ngp,) per geom pair
         self.fromto = np.zeros((ngp, 6))  # witness points, valid where queried
         self._fromto_rows = list(self.fromto)  # a view per row, made once
@@ -92,6 +112,48 @@ class Geometry:
         # the same configuration several times (a step's end, its check, the next step)
         self._qpos: np.ndarray | None = None
         self._phi_valid = False
+
+    def _init_spheres(self, pairs: Sequence[PairSpec]) -> None:
+        """One sphere per side of each pair, around its geoms in their body's frame.
+
+        A body pair whose spheres are farther apart than its cut-off is not looked at geom
+        pair by geom pair (the cube's hand: 1692 geom pairs in 123 body pairs, most of
+        them centimetres apart). A side whose geoms lie on several bodies, or include a
+        plane or a height field, has no sphere (an infinite radius: never culled).
+        """
+        m = self.model
+        index: dict[tuple[int, ...], int] = {}
+        body: list[int] = []
+        center: list[np.ndarray] = []
+        radius: list[float] = []
+        side = np.zeros((len(pairs), 2), dtype=np.intp)
+        for i, pair in enumerate(pairs):
+            for j, ids in enumerate((pair.geom_ids1, pair.geom_ids2)):
+                key = tuple(ids)
+                if key not in index:
+                    index[key] = len(body)
+                    g = list(ids)
+                    owners = {int(b) for b in m.geom_bodyid[g]}
+                    types = m.geom_type[g]
+                    rb = m.geom_rbound[g]
+                    bounded = (
+                        len(owners) == 1
+                        and bool(np.all(rb > 0))
+                        and not np.any((types == _PLANE) | (types == _HFIELD))
+                    )
+                    pos = m.geom_pos[g] if g else np.zeros((1, 3))
+                    c = pos.mean(axis=0)
+                    body.append(owners.pop() if bounded else 0)
+                    center.append(c)
+                    radius.append(
+                        float(np.max(np.linalg.norm(pos - c, axis=1) + rb)) if bounded else np.inf
+                    )
+                side[i, j] = index[key]
+        self._s_body = np.array(body, dtype=np.intp)
+        self._s_center = np.array(center).reshape(-1, 3)
+        self._s_radius = np.array(radius)
+        self._side1, self._side2 = side[:, 0].copy(), side[:, 1].copy()
+        self._s_rsum = self._s_radius[self._side1] + self._s_radius[self._side2]
 
     # ------------------------------------------------------------------ state
     def set_qpos(self, qpos: np.ndarray) -> None:
@@ -115,26 +177,43 @@ class Geometry:
         if self._phi_valid:
             return self.phi
         m, d = self.model, self.data
-        xpos = d.geom_xpos
-        diff = xpos[self.g1] - xpos[self.g2]
-        lb = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - self.rsum
-        for ks, box, other in ((self._box2, self.g2, self.g1), (self._box1, self.g1, self.g2)):
-            if len(ks):
-                b, o = box[ks], other[ks]
-                R = d.geom_xmat[b].reshape(-1, 3, 3)
-                local = np.einsum("kji,kj->ki", R, xpos[o] - xpos[b])
-                out = np.maximum(np.abs(local) - self._box_size[b], 0.0)
-                bound = np.sqrt(np.einsum("ij,ij->i", out, out)) - m.geom_rbound[o]
-                lb[ks] = np.maximum(lb[ks], bound)
-        near = (lb < self.cutoff) | self.unbounded
         phi_gp = self.phi_gp
-        phi_gp[:] = lb
-        self.queried[:] = near
-        cutoff, g1, g2, rows = self.cutoff, self._g1_list, self._g2_list, self._fromto_rows
-        idx = np.flatnonzero(near).tolist()
+        xpos = d.geom_xpos
+        if self._cull:
+            # body pairs first: those whose spheres are beyond their cut-off are done
+            R = d.xmat[self._s_body].reshape(-1, 3, 3)
+            centers = d.xpos[self._s_body] + np.einsum("kij,kj->ki", R, self._s_center)
+            dc = centers[self._side1] - centers[self._side2]
+            lb_pair = np.sqrt(np.einsum("ij,ij->i", dc, dc)) - self._s_rsum
+            phi_gp[:] = np.repeat(lb_pair, self._sizes)
+            sub = np.flatnonzero(np.repeat(lb_pair < self.pair_cutoff, self._sizes))
+            g1s, g2s, rsum = self.g1[sub], self.g2[sub], self.rsum[sub]
+            isbox, box, other = self._isbox[sub], self._box_of[sub], self._other_of[sub]
+        else:
+            sub = self._all
+            g1s, g2s, rsum = self.g1, self.g2, self.rsum
+            isbox, box, other = self._isbox, self._box_of, self._other_of
+        diff = xpos[g1s] - xpos[g2s]
+        lb = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - rsum
+        ks = np.flatnonzero(isbox)
+        if len(ks):
+            b, o = box[ks], other[ks]
+            Rb = d.geom_xmat[b].reshape(-1, 3, 3)
+            local = np.einsum("kji,kj->ki", Rb, xpos[o] - xpos[b])
+            out = np.maximum(np.abs(local) - self._box_size[b], 0.0)
+            bound = np.sqrt(np.einsum("ij,ij->i", out, out)) - m.geom_rbound[o]
+            lb[ks] = np.maximum(lb[ks], bound)
+        if self._cull:
+            lb = np.maximum(lb, phi_gp[sub])  # the sphere around a body may be the tighter
+        phi_gp[sub] = lb
+        near = sub[(lb < self.cut_gp[sub]) | self.unbounded[sub]]
+        self.queried[:] = False
+        self.queried[near] = True
+        cut, g1, g2, rows = self._cut_list, self._g1_list, self._g2_list, self._fromto_rows
+        idx = near.tolist()
         self.queries += len(idx)
         dist = mujoco.mj_geomDistance
-        phi_gp[idx] = [dist(m, d, g1[k], g2[k], cutoff, rows[k]) for k in idx]
+        phi_gp[idx] = [dist(m, d, g1[k], g2[k], cut[k], rows[k]) for k in idx]
         if len(phi_gp):
             self.phi[:] = np.minimum.reduceat(phi_gp, self.starts)
         self._phi_valid = True
@@ -154,14 +233,16 @@ class Geometry:
         normal of that pair is kept.
         """
         k = self.argmin(i)
-        if not self.queried[k] or self.phi_gp[k] >= self.cutoff:
-            # a pair beyond the cut-off has no witness points; query it now
-            self.phi_gp[k] = mujoco.mj_geomDistance(
-                self.model, self.data, self._g1_list[k], self._g2_list[k], np.inf, self.fromto[k]
-            )
-            self.queried[k] = True
-            # every geom pair of this body pair lies beyond the cut-off: the re-queried
-            # argmin (by lower bound) gives phi_i its value
+        if not self.queried[k] or self.phi_gp[k] >= self.cut_gp[k]:
+            # every geom pair of this body pair lies beyond the cut-off (their phi are
+            # lower bounds) and none has witness points: query them all now
+            m, d = self.model, self.data
+            for j in range(int(self.starts[i]), int(self.ends[i])):
+                self.phi_gp[j] = mujoco.mj_geomDistance(
+                    m, d, self._g1_list[j], self._g2_list[j], np.inf, self._fromto_rows[j]
+                )
+                self.queried[j] = True
+            k = self.argmin(i)
             self.phi[i] = self.phi_gp[k]
         p1 = self.fromto[k, :3]
         p2 = self.fromto[k, 3:]

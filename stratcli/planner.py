@@ -272,7 +272,7 @@ class Planner:
                 return
             k = leaf[-1]
             st = self.states[k]
-            seg = s.break_contact(st, int(self.rng.choice(st.active)))
+            seg = s.break_contact(st, self._to_let_go(st, desired))
             self._record("break", seg)
             if not seg.waypoints:
                 self.node_fails[leaf] += 1  # a pose that cannot let go counts as one too
@@ -283,6 +283,24 @@ class Planner:
         self._touch_and_push(i, target)
         if not any(self._object_key(self.Q[k]) != key for k in range(n0, len(self.states))):
             self.node_fails[leaf] += 1  # the object did not move: count it against the pose
+
+    def _to_let_go(self, state: State, desired: np.ndarray) -> int:
+        """The contact to break for a regrasp: the one whose loss leaves the held contacts
+        best able to push the object along `desired` (nv,), ties drawn at random.
+
+        A contact kept whose cone does not admit the motion makes every new placement
+        useless (a push is admitted only where every held cone admits it): on the cube,
+        breaking at random left such a contact in 232 of 377 touches (seed 0, 20 s).
+        """
+        s = self.space
+        active = state.active
+        if len(active) == 1:
+            return active[0]
+        score = np.array(
+            [s.push_alignment(state.q, tuple(p for p in active if p != j), desired) for j in active]
+        )
+        best = np.flatnonzero(score >= score.max() - 1e-9)
+        return int(active[int(self.rng.choice(best))])
 
     def _make_nearest(self, i: int, wanted: tuple[int, ...]) -> int:
         """Make the contact of `wanted` not yet held at node i whose gap is smallest.
@@ -321,8 +339,15 @@ class Planner:
         node = self.states[i]
         desired = s.difference(node.q, target)
         have = [j for j in node.active if s.support[j]]
+        if have and s.push_alignment(node.q, tuple(have), desired) <= 0.0:
+            return  # a held cone refuses the motion: no new contact can make it admissible
         need = max(s.scene.min_contacts - len(have), 1)
-        free_support = [j for j in s.support_pairs.tolist() if j not in node.active]
+        # a new contact is placed with the robot's columns that leave the held ones be
+        # (the other fingers); pairs whose robot body only those columns move
+        cols = s.free_cols(have)
+        free_support = [
+            j for j in s.support_pairs.tolist() if j not in node.active and s.moved_by(j, cols)
+        ]
         if not free_support:
             return
         best: tuple[float, np.ndarray, tuple[int, ...]] | None = None
@@ -338,15 +363,16 @@ class Planner:
                 p_seed, q_seed = self.placed[int(rng.integers(len(self.placed)))]
                 if p_seed in free_support:
                     pick = [p_seed]
-                q = s.with_object_of(s.perturb(rng, q_seed, 0.1 * cfg.candidate_spread), node.q)
+                spread = 0.1 * cfg.candidate_spread
+                q = s.blend(node.q, s.perturb(rng, q_seed, spread, cols), cols)
             elif not last:
-                q = s.perturb(rng, node.q, cfg.candidate_spread)
+                q = s.perturb(rng, node.q, cfg.candidate_spread, cols)
             else:
-                q = s.with_object_of(s.random_config(rng, node.q), node.q)
+                q = s.blend(node.q, s.random_config(rng, node.q), cols)
             active = tuple(sorted(set(node.active) | set(pick)))
             if len(pick) == 1 and s.can_place(pick[0]):
                 # a surface point whose normal admits the motion, the robot's point on it
-                pr = s.place_contact(rng, q, pick[0], desired)
+                pr = s.place_contact(rng, q, pick[0], desired, cols)
                 if pr is not None and not set(active) <= set(pr.active):
                     pr = None
             else:

@@ -19,10 +19,32 @@ from stratcli.projection import Projection, Projector
 from stratcli.scene import Scene
 from stratcli.stratum import Anchor, State, stack_rows, tangent_projector
 
+_APART_TOLS = 10.0  # an apart pair is queried within this many contact tolerances
+_LIFT_STEPS = 4.0  # a sticking contact's first step off its point, in steps
 _BOX = int(mujoco.mjtGeom.mjGEOM_BOX)
 _PUSH_DIRS = 8  # fixed directions a push may turn toward (see _push_direction)
 
 __all__ = ["Segment", "Waypoint", "StratifiedSpace"]
+
+
+@dataclass(frozen=True)
+class Reach:
+    """Where a robot body can be: its frame at sampled robot configurations."""
+
+    xpos: np.ndarray  # (K, 3) world positions of the body's frame
+    xmat: np.ndarray  # (K, 3, 3) its rotations
+    spacing: float  # median distance between neighbouring samples of a point of it [m]
+    qpos: np.ndarray  # (K, nq) the sampled configurations
+
+    def points(self, local: np.ndarray) -> np.ndarray:
+        """(K, 3): the body point `local` (its frame) in every sampled posture."""
+        return self.xpos + self.xmat @ local
+
+    def nearest(self, local: np.ndarray, target: np.ndarray) -> int:
+        """The sample whose posture puts `local` nearest the world point `target`."""
+        d = self.points(local) - target
+        return int(np.argmin(np.einsum("kj,kj->k", d, d)))
+
 
 # (pair, J of the object contact point, inward normal, cos of the half-angle, J of the
 # object body's origin, object body, the contact point in the world)
@@ -64,7 +86,13 @@ class StratifiedSpace:
         self.model = m
         self.nq, self.nv = m.nq, m.nv
         self.pairs = scene.pairs
-        self.geo = Geometry(m, scene.pairs, cutoff=cfg.cutoff)
+        # a pair that must stay apart matters only within a few tolerances (every check
+        # and repair of one looks at gaps under 5 contact_tol): querying it only within
+        # 10 of them, not the whole cut-off, cut the cube's geom queries from about 190 to
+        # 40 per evaluation (its hand's boxes are all within centimetres of each other)
+        self.geo = Geometry(
+            m, scene.pairs, cutoff=cfg.cutoff, apart_cutoff=_APART_TOLS * cfg.contact_tol
+        )
         self.contact_tol = cfg.contact_tol
         self.offset = 0.5 * cfg.contact_tol
         self.goal = Goal(scene.goal)
@@ -177,6 +205,65 @@ class StratifiedSpace:
         k = len(self.object_cols)
         dirs = np.random.default_rng(0).normal(size=(_PUSH_DIRS, k)) if k else np.zeros((0, 0))
         self._push_dirs = dirs / np.maximum(np.linalg.norm(dirs, axis=1, keepdims=True), 1e-12)
+        self._reach = self._reach_clouds()
+
+    def _reach_clouds(self, samples: int = 512) -> list[Reach | None]:
+        """Per contact pair between robot and object, where its robot body can be
+        (`Reach`, from `samples` robot configurations drawn within the joint limits, a
+        fixed draw); None for other pairs.
+
+        A point of the body can be put at a surface point only if some sampled frame puts
+        it within about the sampling's spacing: a fingertip's pad cannot reach the far side
+        of the cube (`_face_point`), and the sampled posture that comes nearest is where
+        its inverse kinematics starts again when it fails from the node's (`place_contact`).
+        """
+        m = self.model
+        clouds: list[Reach | None] = [None] * len(self.pairs)
+        # (nv,) per contact pair: the coordinates that move its robot body (`free_cols`)
+        self._moves_body = np.zeros((len(self.pairs), self.nv), dtype=bool)
+        todo = [
+            i
+            for i, p in enumerate(self.pairs)
+            if p.contact and self.object_side[i] and self.robot_pair[i]
+        ]
+        if not todo:
+            return clouds
+        body = {
+            i: int(self.geo.body1[i] if self.object_side[i] == 2 else self.geo.body2[i])
+            for i in todo
+        }
+        bodies = sorted(set(body.values()))
+        d = mujoco.MjData(m)
+        rng = np.random.default_rng(0)
+        qs = np.zeros((samples, self.nq))
+        xpos = np.zeros((samples, len(bodies), 3))
+        xmat = np.zeros((samples, len(bodies), 3, 3))
+        for k in range(samples):
+            qs[k] = self.random_config(rng, self.start_q)
+            d.qpos[:] = qs[k]
+            mujoco.mj_kinematics(m, d)
+            xpos[k] = d.xpos[bodies]
+            xmat[k] = d.xmat[bodies].reshape(-1, 3, 3)
+        # the robot coordinates that move each body (its chain), from its Jacobian
+        d.qpos[:] = self.start_q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        jp, jr = np.zeros((3, self.nv)), np.zeros((3, self.nv))
+        for i in todo:
+            j = bodies.index(body[i])
+            p = self.pairs[i]
+            g = list(p.geom_ids1 if self.object_side[i] == 2 else p.geom_ids2)
+            local = m.geom_pos[g].mean(axis=0) if g else np.zeros(3)
+            pts = xpos[:, j] + xmat[:, j] @ local
+            gap = np.linalg.norm(pts[:, None] - pts[None], axis=2)
+            np.fill_diagonal(gap, np.inf)
+            mujoco.mj_jacBody(m, d, jp, jr, body[i])
+            moves = np.any(jp != 0.0, axis=0) | np.any(jr != 0.0, axis=0)
+            self._moves_body[i] = moves
+            clouds[i] = Reach(
+                xpos[:, j].copy(), xmat[:, j].copy(), float(np.median(gap.min(axis=1))), qs
+            )
+        return clouds
 
     def _object_scale(self) -> np.ndarray:
         """(k,) length per unit of each object coordinate: 1 for a slide, the object's
@@ -326,7 +413,12 @@ class StratifiedSpace:
         return [g for g in geoms if int(self.model.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_BOX)]
 
     def place_contact(
-        self, rng: np.random.Generator, q: np.ndarray, pair: int, desired: np.ndarray
+        self,
+        rng: np.random.Generator,
+        q: np.ndarray,
+        pair: int,
+        desired: np.ndarray,
+        cols: np.ndarray | None = None,
     ) -> Projection | None:
         """Put the robot's nearest point of `pair` on a sampled surface point of the object.
 
@@ -334,9 +426,11 @@ class StratifiedSpace:
         face's inward normal admits the velocity the object motion `desired` (nv,) gives
         that point (`_face_point`); it is held just outside the face (at the contact
         offset). The robot's point is pinned to it by inverse kinematics over the robot's
-        columns (its deepest point instead, where the body sinks into the object), then
-        settled. None when the pair's object side has no box geom or the placement fails.
+        columns, or only `cols` (`free_cols`: those that leave held contacts be), its
+        deepest point instead where the body sinks into the object, then settled. None
+        when the pair's object side has no box geom or the placement fails.
         """
+        cols = self.robot_cols if cols is None else cols
         boxes = self._object_boxes(pair)
         if not boxes:
             return None
@@ -350,12 +444,27 @@ class StratifiedSpace:
         obj = np.zeros(self.nv)
         obj[self.object_cols] = desired[self.object_cols]
         target = self._face_point(
-            rng, boxes, b_obj, obj, float(self.cone_cos[pair]), float(self._robot_reach[pair])
+            rng,
+            boxes,
+            b_obj,
+            obj,
+            float(self.cone_cos[pair]),
+            float(self._robot_reach[pair]),
+            reach=self._reach[pair],
+            robot_point=geo.to_local(b_rob, p_rob),
         )
         if target is None:
             return None
         l_rob = geo.to_local(b_rob, p_rob)
-        q = self._pin_point(q, b_rob, l_rob, target)
+        q0 = q
+        q = self._pin_point(q0, b_rob, l_rob, target, cols)
+        reach = self._reach[pair]
+        chain = cols[self._moves_body[pair][cols]]
+        if q is None and reach is not None and len(chain):
+            # from the node's posture the body's chain ran into its limits: start again
+            # from the sampled posture of the chain that comes nearest the point
+            q = self.blend(q0, reach.qpos[reach.nearest(l_rob, target)], chain)
+            q = self._pin_point(q, b_rob, l_rob, target, cols)
         if q is None:
             return None
         # the pinned point is the robot's nearest one from where it started, which after
@@ -365,15 +474,18 @@ class StratifiedSpace:
             if phi[pair] > -2.0 * self.contact_tol:
                 break
             p1, p2, _n = geo.witness(pair)
-            q = self._pin_point(q, b_rob, geo.to_local(b_rob, p1 if side == 2 else p2), target)
+            local = geo.to_local(b_rob, p1 if side == 2 else p2)
+            q = self._pin_point(q, b_rob, local, target, cols)
             if q is None:
                 return None
         # the pinned point reached the surface point; now settle the contact itself (some
         # other point of the robot body may be the nearest one there), lifting the robot
         # off any apart body it reached on the way (a finger low on a face meets the table)
-        q = self._settle(q, pair)
+        q = self._settle(q, pair, cols)
         if q is None:
             return None
+        # over every robot column: a held contact that closes at the end joins the set,
+        # and its row is constant over `cols` alone
         pr = self.proj.project(
             q, (pair,), (), self.robot_cols, step_cap=0.05, max_iter=15, through=True
         )
@@ -388,6 +500,8 @@ class StratifiedSpace:
         cone_cos: float,
         clearance: float = 0.0,
         per_face: int = 4,
+        reach: Reach | None = None,
+        robot_point: np.ndarray | None = None,
     ) -> np.ndarray | None:
         """A world point just outside a face of one of the object's box geoms, drawn among
         `per_face` points per face by how well the face's inward normal admits the
@@ -395,7 +509,9 @@ class StratifiedSpace:
         contact cone (cos >= cone_cos), never where the motion pulls. Points inside
         another box (where two boxes join) are skipped; points nearer than `clearance`
         [m] to a static box (a table, an obstacle) are less likely, as the robot body
-        that touches there would meet it. None if no point pushes."""
+        that touches there would meet it, and so are points the robot body's point
+        `robot_point` (in its frame) is not seen to reach (`_reach_clouds`), in proportion to
+        how far out. None if no point pushes."""
         geo, m = self.geo, self.model
         c0 = geo.data.xpos[body]
         # the point velocity of a rigid body is affine in the point: four Jacobians give it
@@ -428,17 +544,33 @@ class StratifiedSpace:
                 out = np.maximum(np.abs((P - geo.data.geom_xpos[g]) @ R) - m.geom_size[g], 0.0)
                 gap = np.minimum(gap, np.linalg.norm(out, axis=1))
             w *= np.clip(gap / clearance, 0.05, 1.0) ** 2
+        if reach is not None and robot_point is not None:
+            # how many sample spacings beyond the nearest sampled position of the point:
+            # the pins that failed on the cube were a median of 2 out, those that
+            # converged 1.2
+            diff = P[:, None] - reach.points(robot_point)
+            out = np.sqrt(np.min(np.einsum("pkj,pkj->pk", diff, diff), axis=1)) / reach.spacing
+            within = np.exp(-2.0 * np.maximum(out - 1.0, 0.0) ** 2)
+            if not np.any((within > 0.01) & (w > 0)):
+                return None  # no point that pushes is within the body's reach
+            w *= within
         if w.sum() <= 0:
             return None
         return P[int(rng.choice(len(P), p=w / w.sum()))]
 
     def _pin_point(
-        self, q: np.ndarray, body: int, local: np.ndarray, target: np.ndarray, iters: int = 30
+        self,
+        q: np.ndarray,
+        body: int,
+        local: np.ndarray,
+        target: np.ndarray,
+        cols: np.ndarray,
+        iters: int = 30,
     ) -> np.ndarray | None:
-        """Inverse kinematics of one robot point: the robot's columns moved (least W-norm
+        """Inverse kinematics of one robot point: the columns `cols` moved (least W-norm
         Newton steps, capped, within limits) until the point `local` of `body` is at the
         world point `target`. Kinematics only, no distance query; None if it fails."""
-        geo, cols = self.geo, self.robot_cols
+        geo = self.geo
         winv = 1.0 / self.weights[cols]
         jac = np.zeros((3, self.nv))
         q = q.copy()
@@ -463,12 +595,13 @@ class StratifiedSpace:
             q = self.proj.clip(geo.integrate(q, dq))
         return None
 
-    def _settle(self, q: np.ndarray, pair: int, iters: int = 16) -> np.ndarray | None:
-        """Newton steps over the robot's columns holding `pair` at the contact offset,
+    def _settle(
+        self, q: np.ndarray, pair: int, cols: np.ndarray, iters: int = 16
+    ) -> np.ndarray | None:
+        """Newton steps over the columns `cols` holding `pair` at the contact offset,
         every apart pair closer than a margin at that margin and every other contact pair
         that has sunk in at the contact offset (least W-norm, capped). None when it is
         still far off after a few steps."""
-        cols = self.robot_cols
         winv = 1.0 / self.weights[cols]
         margin = 4.0 * self.contact_tol
         # only rows the robot's coordinates can mend (not the object against an obstacle)
@@ -522,10 +655,34 @@ class StratifiedSpace:
         d[self.object_cols] = dq[self.object_cols]
         return self.geo.integrate(q, d)
 
-    def perturb(self, rng: np.random.Generator, q: np.ndarray, spread: float) -> np.ndarray:
-        """q with its robot coordinates moved by Gaussian noise of `spread`, within limits."""
+    def free_cols(self, held: tuple[int, ...] | list[int]) -> np.ndarray:
+        """The robot's columns that move none of the `held` contacts' robot bodies: a
+        new contact placed with these keeps the held ones where they are (the other
+        fingers of a hand; none for an arm holding a contact with its hand)."""
+        if not len(held):
+            return self.robot_cols
+        busy = np.any(self._moves_body[list(held)], axis=0)
+        return self.robot_cols[~busy[self.robot_cols]]
+
+    def moved_by(self, pair: int, cols: np.ndarray) -> bool:
+        """Whether some of the columns `cols` move the robot body of contact `pair`."""
+        return bool(np.any(self._moves_body[pair][cols]))
+
+    def blend(self, q: np.ndarray, source: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """q with the coordinates of the columns `cols` (hinges and slides) from source."""
         out = q.copy()
-        for d in self.robot_cols.tolist():
+        qa = self._q_of_dof[cols]
+        qa = qa[qa >= 0]
+        out[qa] = source[qa]
+        return out
+
+    def perturb(
+        self, rng: np.random.Generator, q: np.ndarray, spread: float, cols: np.ndarray | None = None
+    ) -> np.ndarray:
+        """q with its robot coordinates (or those of `cols`) moved by Gaussian noise of
+        `spread`, within limits."""
+        out = q.copy()
+        for d in (self.robot_cols if cols is None else cols).tolist():
             qa = self._q_of_dof[d]
             if qa >= 0:
                 out[qa] += rng.normal(0.0, spread)
@@ -630,8 +787,17 @@ class StratifiedSpace:
             need = max(goal_gap - phi[pair], 0.0) + 0.5 * self.contact_tol
             d *= need / rate
             nrm = float(np.sqrt(np.sum(d * d / winv)))
-            if nrm > cfg.step:
-                d *= cfg.step / nrm
+            # a sticking contact leaves its point in one longer step: in steps of `step` a
+            # fingertip rose a fraction of a millimetre each, still labelled held, and its
+            # recorded points drifted apart past contact_tol (3 of 24 cube plans failed
+            # strat check there); the step's midpoint is still checked
+            cap = (
+                _LIFT_STEPS * cfg.step
+                if pin is not None and phi[pair] <= self.contact_tol
+                else cfg.step
+            )
+            if nrm > cap:
+                d *= cap / nrm
             dq = np.zeros(self.nv)
             dq[cols] = d
             q1, phi1, reason = self.proj.advance(q, phi, dq, set(rest))
@@ -738,23 +904,23 @@ class StratifiedSpace:
                 wps or not self.goal.reached(state.q, state.active)
             ):
                 return Segment(tuple(wps), "goal")
-            delta = self.difference(q, target)[cols] * steer
-            rows = stack_rows(self.geo, active, anchors, cols, self.offset)
-            P = tangent_projector(rows.J, steer_winv)
-            if P is None:
-                return Segment(tuple(wps), "licq")
             cone = self._cone_data(active) if object_free else None
             points = self._cone_points(cone) if cone else []
-            d = P @ delta
-            d = self._slide(rows.J, phi, d, delta, cols, steer_winv, active, avoid)
-            if drive_object and cone:
-                # an object motion near the asked one that every contact cone admits and
-                # that slides along the obstacles it touches; the robot follows it
-                d_obj = self._push_direction(cone, delta, cols, phi)
-                if d_obj is None:
-                    return Segment(tuple(wps), "cone")
-                d = P @ d_obj
-                d = self._slide(rows.J, phi, d, d_obj, cols, steer_winv, active, avoid)
+            d_or_end = self._step_direction(
+                q,
+                target,
+                active,
+                anchors,
+                cols,
+                steer,
+                steer_winv,
+                phi,
+                cone if drive_object else None,
+                avoid,
+            )
+            if isinstance(d_or_end, str):
+                return Segment(tuple(wps), d_or_end)
+            d = d_or_end
             nrm = float(np.sqrt(np.sum(d * d / winv)))
             if nrm < 1e-3 * cfg.step:
                 return Segment(tuple(wps), "reached" if dist < cfg.step else "stuck")
@@ -787,7 +953,11 @@ class StratifiedSpace:
             if cone is not None and not self._cone_ok(cone, step):
                 return Segment(tuple(wps), "cone")
             new_dist = self._steer_dist(pr.q, target, drive_object)
-            if new_dist > dist - 0.05 * cfg.step and pr.active == active:
+            # progress: a twentieth of the step, or of the object's part of it in a push
+            # (a fingertip's joints turn 0.02 rad while the cube's surface moves a
+            # millimetre: against the whole step every cube push had ended "stuck")
+            gain = 0.05 * (self._steer_dist(q, pr.q, True) if drive_object else cfg.step)
+            if (new_dist > dist - gain or new_dist >= dist) and pr.active == active:
                 return Segment(tuple(wps), "stuck")
             # a step the projection left where advance put it had its midpoint checked there
             mids = (
@@ -811,6 +981,40 @@ class StratifiedSpace:
             if pr.active != active:
                 return Segment(tuple(wps), "contact")
         return Segment(tuple(wps), "steps")
+
+    def _step_direction(
+        self,
+        q: np.ndarray,
+        target: np.ndarray,
+        active: tuple[int, ...],
+        anchors: tuple[Anchor, ...],
+        cols: np.ndarray,
+        steer: np.ndarray,
+        steer_winv: np.ndarray,
+        phi: np.ndarray,
+        cone: list[ConeRow] | None,
+        avoid: np.ndarray | None,
+    ) -> np.ndarray | str:
+        """The direction (len(cols),) of a geodesic step over `cols` toward `target`, or
+        why there is none ("licq", "cone"): the direction to the target on ker J_A, slid
+        along near surfaces that must stay apart; with `cone` (a push), the object motion
+        nearest the asked one that every contact cone admits, the robot following."""
+        delta = self.difference(q, target)[cols] * steer
+        rows = stack_rows(self.geo, active, anchors, cols, self.offset)
+        P = tangent_projector(rows.J, steer_winv)
+        if P is None:
+            return "licq"
+        d = P @ delta
+        d = self._slide(rows.J, phi, d, delta, cols, steer_winv, active, avoid)
+        if cone:
+            # an object motion near the asked one that every contact cone admits and
+            # that slides along the obstacles it touches; the robot follows it
+            d_obj = self._push_direction(cone, delta, cols, phi)
+            if d_obj is None:
+                return "cone"
+            d = P @ d_obj
+            d = self._slide(rows.J, phi, d, d_obj, cols, steer_winv, active, avoid)
+        return d
 
     def _refine(
         self,

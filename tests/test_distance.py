@@ -422,3 +422,104 @@ def test_same_configuration_is_evaluated_once(point_model: mujoco.MjModel) -> No
     geo.set_qpos(np.array([0.3, 0.06]))  # a new one is placed and queried
     assert geo.evaluate()[0] == pytest.approx(0.01, abs=1e-9)
     assert geo.queries == before + 1
+
+
+# Two "hands" of five boxes each on planar joints, and a plate: every body pair has many
+# geom pairs, so `Geometry` bounds body pairs by a sphere before their geom pairs.
+CLUSTER_XML = """
+<mujoco model="clusters">
+  <worldbody>
+    <body name="plate" pos="0 0 -0.02">
+      <geom type="box" size="0.3 0.3 0.01"/>
+      <geom type="box" size="0.05 0.05 0.05" pos="0.2 0.2 0.05"/>
+    </body>
+    <body name="a">
+      <joint name="ax" type="slide" axis="1 0 0"/>
+      <joint name="ay" type="slide" axis="0 1 0"/>
+      <joint name="ayaw" type="hinge" axis="0 0 1"/>
+      <geom type="box" size="0.01 0.02 0.01" pos="0.03 0 0.02"/>
+      <geom type="box" size="0.02 0.01 0.01" pos="-0.03 0.01 0.02" euler="0 0 0.4"/>
+      <geom type="box" size="0.01 0.01 0.03" pos="0 0.03 0.04"/>
+      <geom type="box" size="0.015 0.01 0.01" pos="0 -0.03 0.02"/>
+      <geom type="capsule" size="0.01 0.02" pos="0.02 0.02 0.03"/>
+    </body>
+    <body name="b" pos="0.15 0 0">
+      <joint name="bx" type="slide" axis="1 0 0"/>
+      <joint name="byaw" type="hinge" axis="0 0 1"/>
+      <geom type="box" size="0.02 0.02 0.01" pos="0.02 0 0.02"/>
+      <geom type="box" size="0.01 0.03 0.01" pos="-0.02 0 0.02" euler="0 0 0.7"/>
+      <geom type="sphere" size="0.015" pos="0 0.03 0.03"/>
+      <geom type="box" size="0.01 0.01 0.02" pos="0 -0.03 0.03"/>
+      <geom type="box" size="0.02 0.01 0.01" pos="0.01 0.01 0.05"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+@pytest.fixture(scope="module")
+def clusters() -> mujoco.MjModel:
+    return mujoco.MjModel.from_xml_string(CLUSTER_XML)
+
+
+def _cluster_pairs(m: mujoco.MjModel) -> list[PairSpec]:
+    return [
+        pair_spec(m, "a", "b"),
+        pair_spec(m, "a", "plate", contact=False),
+        pair_spec(m, "b", "plate", contact=False),
+    ]
+
+
+def test_body_pair_bounds_never_exceed_the_distance(clusters: mujoco.MjModel) -> None:
+    """With many geom pairs per body pair, body pairs are bounded first: every phi is
+    still a lower bound, exact within the cut-off, and far body pairs are not queried."""
+    m = clusters
+    pairs = _cluster_pairs(m)
+    geo = Geometry(m, pairs, cutoff=0.02, apart_cutoff=0.01)
+    ref = Geometry(m, pairs, cutoff=100.0)
+    assert geo._cull and ref._cull
+    rng = np.random.default_rng(5)
+    culled = 0
+    for _ in range(300):
+        q = rng.uniform([-0.3, -0.3, -3.0, -0.4, -3.0], [0.3, 0.3, 3.0, 0.3, 3.0])
+        before = geo.queries
+        lb, true = phi_at(geo, q), phi_at(ref, q)
+        assert np.all(lb <= true + 1e-12)
+        within = true < geo.pair_cutoff
+        np.testing.assert_allclose(lb[within], true[within], atol=1e-12)
+        culled += geo.queries - before < len(geo.g1)
+    assert culled > 100  # most configurations query only some of the 35 geom pairs
+
+
+def test_apart_pairs_are_queried_only_within_their_cutoff(clusters: mujoco.MjModel) -> None:
+    m = clusters
+    pairs = _cluster_pairs(m)
+    geo = Geometry(m, pairs, cutoff=0.05, apart_cutoff=0.002)
+    every = Geometry(m, pairs, cutoff=0.05)
+    np.testing.assert_allclose(geo.pair_cutoff, [0.05, 0.002, 0.002])
+    np.testing.assert_allclose(every.pair_cutoff, [0.05, 0.05, 0.05])
+    q = np.array([-0.1, -0.1, 0.0, 0.1, 0.0])  # both hands 1-2 cm above the plate
+    true = phi_at(Geometry(m, pairs, cutoff=100.0), q)
+    for g in (geo, every):
+        g.set_qpos(q)
+        g.evaluate()
+    # hand a against the plate (apart): every geom pair's bound is between 2 mm and 5 cm
+    k = slice(int(geo.starts[1]), int(geo.ends[1]))
+    assert every.queried[k].any()
+    assert not geo.queried[k].any()
+    assert 0.002 <= geo.phi[1] <= true[1]
+    assert geo.phi[0] <= true[0]
+
+
+def test_witness_beyond_the_cutoff_is_the_nearest_geom_pair(clusters: mujoco.MjModel) -> None:
+    m = clusters
+    pairs = _cluster_pairs(m)
+    geo = Geometry(m, pairs, cutoff=0.005)
+    ref = Geometry(m, pairs, cutoff=100.0)
+    q = np.array([-0.2, 0.0, 0.5, 0.2, -0.3])  # the hands about 20 cm apart
+    true = phi_at(ref, q)[0]
+    geo.set_qpos(q)
+    assert geo.evaluate()[0] < true - 0.01  # a body-sphere bound, far below the gap
+    p1, p2, _n = geo.witness(0)
+    assert np.linalg.norm(p2 - p1) == pytest.approx(true, rel=1e-9)
+    assert geo.phi[0] == pytest.approx(true, rel=1e-9)
