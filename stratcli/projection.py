@@ -72,10 +72,18 @@ class Projector:
         # obstacle, so such a gap being small is no reason to check the move's midpoint
         self.object_col_mask: np.ndarray | None = None  # (nv,) bool: the object's columns
         self.robot_pairs: np.ndarray | None = None  # (npairs,) bool: pairs the robot changes
+        # (npairs, nv): how fast a point of either body of a pair can move per unit of
+        # each coordinate [m]; a move dq brings a pair's bodies at most |dq| @ levers.T
+        # nearer halfway
+        self.levers: np.ndarray | None = None
 
     def _near(self, phi: np.ndarray, dq: np.ndarray) -> bool:
-        """Whether a gap that the move dq (nv,) can change is within a few tolerances."""
+        """Whether a gap that the move dq (nv,) can change is within a few tolerances, or
+        so small that the bodies could meet halfway through it (two ends apart do not make
+        a free midpoint: a finger passing a block's corner in one step)."""
         close = phi < 5.0 * self.contact_tol
+        if self.levers is not None:
+            close |= phi < 0.5 * (self.levers @ np.abs(dq)) + self.contact_tol
         if self.object_col_mask is not None and self.robot_pairs is not None:
             if not np.any(dq[self.object_col_mask]):
                 close &= self.robot_pairs

@@ -206,6 +206,7 @@ class StratifiedSpace:
         dirs = np.random.default_rng(0).normal(size=(_PUSH_DIRS, k)) if k else np.zeros((0, 0))
         self._push_dirs = dirs / np.maximum(np.linalg.norm(dirs, axis=1, keepdims=True), 1e-12)
         self._reach = self._reach_clouds()
+        self.proj.levers = self._levers()
 
     def _reach_clouds(self, samples: int = 512) -> list[Reach | None]:
         """Per contact pair between robot and object, where its robot body can be
@@ -264,6 +265,45 @@ class StratifiedSpace:
                 xpos[:, j].copy(), xmat[:, j].copy(), float(np.median(gap.min(axis=1))), qs
             )
         return clouds
+
+    def _levers(self, samples: int = 64) -> np.ndarray:
+        """(npairs, nv): a bound on how fast a point of either body of each pair moves per
+        unit of each coordinate [m per unit]: for a hinge or a ball's coordinate the
+        farthest any of the body's geoms reaches from the joint's anchor (geom centre plus
+        bounding radius, the largest over `samples` configurations drawn within the
+        limits, plus a tenth), for a slide 1. A pair's gap changes by at most the sum over
+        its two bodies (`Projector._near`)."""
+        m = self.model
+        d = mujoco.MjData(m)
+        rng = np.random.default_rng(1)
+        dof_jnt = m.dof_jntid
+        hinge_like = np.isin(
+            m.jnt_type[dof_jnt],
+            [int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_BALL)],
+        )
+        # the dofs that move each body: its own joints and those of its ancestors
+        moves = np.zeros((m.nbody, m.nv), dtype=bool)
+        for b in range(1, m.nbody):
+            moves[b] = moves[m.body_parentid[b]]
+            for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]):
+                n = {0: 6, 1: 3}.get(int(m.jnt_type[j]), 1)
+                moves[b, m.jnt_dofadr[j] : m.jnt_dofadr[j] + n] = True
+        reach = np.zeros((m.ngeom, m.nv))
+        for _ in range(samples):
+            d.qpos[:] = self.random_config(rng, self.start_q)
+            mujoco.mj_kinematics(m, d)
+            far = (
+                np.linalg.norm(d.geom_xpos[:, None, :] - d.xanchor[dof_jnt][None, :, :], axis=2)
+                + m.geom_rbound[:, None]
+            )
+            reach = np.maximum(reach, np.where(hinge_like[None, :], 1.1 * far, 1.0))
+        reach *= moves[m.geom_bodyid]
+        levers = np.zeros((len(self.pairs), m.nv))
+        for i, p in enumerate(self.pairs):
+            for geoms in (p.geom_ids1, p.geom_ids2):
+                if geoms:
+                    levers[i] += reach[list(geoms)].max(axis=0)
+        return levers
 
     def _object_scale(self) -> np.ndarray:
         """(k,) length per unit of each object coordinate: 1 for a slide, the object's

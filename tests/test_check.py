@@ -453,13 +453,9 @@ RESULT_PLANS = sorted(RESULTS.glob("*/plans/*.json"))
 KNOWN_VIOLATIONS: dict[str, str] = {}
 
 
-# The LEAP cube's plans (not committed; unsolved paths to the closest node) are a known
-# defect of issue 4: the planner's cone test lets a sticking fingertip on the turning cube
-# move its contact point 80-104 degrees off the face normal against the 80 degree cone.
-KNOWN_BAD_TASKS = {
-    "cube": "issue 4: sticking anchors up to 0.04 mm beyond the 1 mm tolerance on the first"
-    " step of some breaks (2 of 48 plans at 436901e)"
-}
+# Tasks whose plans in results/ are known not to check (an xfail each, with the reason):
+# none today. The cube's (not committed) all passed at the last bench.
+KNOWN_BAD_TASKS: dict[str, str] = {}
 
 
 def _result_param(path: Path) -> object:

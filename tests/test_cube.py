@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 from stratcli.goal import Goal, quat_angle
-from stratcli.planner import walk_counts
+from stratcli.planner import Planner, walk_counts
 from stratcli.scene import load_scene
 from stratcli.solve import plan_scene
 from stratcli.space import StratifiedSpace
-from stratcli.stratum import licq_rank, stack_rows
+from stratcli.stratum import State, licq_rank, stack_rows
 
 TASK = Path(__file__).resolve().parents[1] / "tasks" / "cube.yaml"
 FINGERS = ("if", "mf", "rf", "th")
@@ -195,15 +195,15 @@ def test_fingertip_gradients_match_finite_differences(space: StratifiedSpace) ->
         assert checked == 5, space.pairs[i].name
 
 
-def test_two_sticking_fingertips_leave_a_leaf_of_dimension_13(space: StratifiedSpace) -> None:
-    """Thumb and index on the cube: six pin rows of rank six over the 19 coordinates, so
-    the leaf has dimension n - |A| - 2|A_s| = 19 - 2 - 4 = 13, and the cube may turn; with
-    one of them only, it may not (min_contacts: 2)."""
-    rng = np.random.default_rng(1)
+def tip_pairs(space: StratifiedSpace) -> dict[str, int]:
+    return {p.body1: i for i, p in enumerate(space.pairs) if p.contact}
+
+
+def thumb_index_grasp(space: StratifiedSpace, rng: np.random.Generator) -> State:
+    """A state with the thumb and index tips on the cube (sticking), nothing else touching."""
     m = space.model
-    pair = {p.body1: i for i, p in enumerate(space.pairs) if p.contact}
+    pair = tip_pairs(space)
     th, idx = pair["th_ds"], pair["if_ds"]
-    q = None
     for _ in range(20):
         q_th = touching(space, th, rng, space.start_q)
         q_if = touching(space, idx, rng, space.start_q)
@@ -212,10 +212,24 @@ def test_two_sticking_fingertips_leave_a_leaf_of_dimension_13(space: StratifiedS
         cand = q_th.copy()
         cand[finger_qpos(m, "if")] = q_if[finger_qpos(m, "if")]
         if not space.in_collision(cand) and space.state_at(cand).active == tuple(sorted((th, idx))):
-            q = cand
-            break
-    assert q is not None, "no thumb-index grasp found"
-    state = space.state_at(q)
+            return space.state_at(cand)
+    raise AssertionError("no thumb-index grasp found")
+
+
+def turn(space: StratifiedSpace, q: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
+    """q with the cube turned by `angle` [rad] about the world axis `axis`."""
+    dq = np.zeros(space.nv)
+    dq[space.object_cols] = angle * axis / np.linalg.norm(axis)
+    return space.geo.integrate(q, dq)
+
+
+def test_two_sticking_fingertips_leave_a_leaf_of_dimension_13(space: StratifiedSpace) -> None:
+    """Thumb and index on the cube: six pin rows of rank six over the 19 coordinates, so
+    the leaf has dimension n - |A| - 2|A_s| = 19 - 2 - 4 = 13, and the cube may turn; with
+    one of them only, it may not (min_contacts: 2)."""
+    pair = tip_pairs(space)
+    th, idx = pair["th_ds"], pair["if_ds"]
+    state = thumb_index_grasp(space, np.random.default_rng(1))
     assert {a.pair for a in state.anchors} == {th, idx}
     assert space.supported(state.active) and not space.supported((th,))
     rows = stack_rows(space.geo, state.active, state.anchors, space.all_cols, space.offset)
@@ -223,6 +237,73 @@ def test_two_sticking_fingertips_leave_a_leaf_of_dimension_13(space: StratifiedS
     np.testing.assert_allclose(rows.h, 0.0, atol=1e-9)  # recorded where they are
     rank = licq_rank(rows.J)
     assert rank == 6 and space.n - rank == space.n - len(state.active) - 2 * 2 == 13
+
+
+def test_a_new_fingertip_is_placed_without_moving_the_held_one(space: StratifiedSpace) -> None:
+    """Holding the index tip, the thumb is placed with the columns that leave it be: the
+    index finger's joints are not among them, and its contact is still held after."""
+    rng = np.random.default_rng(2)
+    m = space.model
+    pair = tip_pairs(space)
+    idx, th = pair["if_ds"], pair["th_ds"]
+    q = touching(space, idx, rng, space.start_q)
+    assert q is not None
+    cols = space.free_cols((idx,))
+    index_dofs = {int(m.jnt_dofadr[m.joint(f"if_{j}").id]) for j in ("mcp", "rot", "pip", "dip")}
+    assert set(cols.tolist()) == set(space.robot_cols.tolist()) - index_dofs
+    np.testing.assert_array_equal(space.free_cols(()), space.robot_cols)
+    assert space.moved_by(th, cols) and not space.moved_by(idx, cols)
+    desired = space.difference(q, turn(space, q, np.array([0.0, 0.0, -1.0]), 0.2))
+    placed = 0
+    for _ in range(30):
+        pr = space.place_contact(rng, q, th, desired, cols)
+        if pr is None:
+            continue
+        placed += 1
+        np.testing.assert_array_equal(pr.q[finger_qpos(m, "if")], q[finger_qpos(m, "if")])
+        assert {idx, th} <= set(pr.active)
+    assert placed >= 3
+
+
+def test_a_push_of_two_tips_turns_the_cube(space: StratifiedSpace) -> None:
+    """From a thumb-index grasp, a push toward a turn both cones admit moves the cube. A
+    push's progress is the object's: judged against the whole step (the finger joints'
+    radians), every such push had ended 'stuck' at its first step."""
+    rng = np.random.default_rng(3)
+    state = thumb_index_grasp(space, rng)
+    pushed = 0
+    for _ in range(40):
+        axis = rng.normal(size=3)
+        target = turn(space, state.q, axis, 0.3)
+        desired = space.difference(state.q, target)
+        if space.push_alignment(state.q, state.active, desired) <= 0.05:
+            continue
+        seg = space.within(state, target, max_steps=10, drive_object=True)
+        if seg.end == "stuck":
+            assert seg.waypoints, "a push the cones admit made no step"
+        if seg.waypoints:
+            moved = space.difference(state.q, seg.waypoints[-1].state.q)[space.object_cols]
+            assert np.linalg.norm(moved) > 1e-3
+            pushed += 1
+    assert pushed >= 2
+
+
+def test_a_regrasp_lets_go_of_the_contact_whose_cone_refuses(space: StratifiedSpace) -> None:
+    """Of two held tips, the one to break is the one whose cone refuses the asked turn:
+    kept, it would make every new placement useless."""
+    rng = np.random.default_rng(4)
+    state = thumb_index_grasp(space, rng)
+    planner = Planner(space, seed=0)
+    found = 0
+    for _ in range(200):
+        desired = space.difference(state.q, turn(space, state.q, rng.normal(size=3), 0.2))
+        score = {j: space.push_alignment(state.q, (j,), desired) for j in state.active}
+        good = [j for j, v in score.items() if v > 0.05]
+        bad = [j for j, v in score.items() if v < -0.05]
+        if len(good) == 1 and len(bad) == 1:
+            assert planner._to_let_go(state, desired) == bad[0]
+            found += 1
+    assert found >= 3
 
 
 # a seed `strat bench tasks/cube.yaml --trials 48 --time-limit 60` solved in 16.8 s (at 436901e)
