@@ -88,8 +88,9 @@ class StratifiedSpace:
         self.pairs = scene.pairs
         # a pair that must stay apart matters only within a few tolerances (every check
         # and repair of one looks at gaps under 5 contact_tol): querying it only within
-        # 10 of them, not the whole cut-off, cut the cube's geom queries from about 190 to
-        # 40 per evaluation (its hand's boxes are all within centimetres of each other)
+        # 10 of them, not the whole cut-off, cut the cube's geom queries per evaluation
+        # from 194 to 45 over one plan's waypoints (its hand's boxes are all within
+        # centimetres of each other)
         self.geo = Geometry(
             m, scene.pairs, cutoff=cfg.cutoff, apart_cutoff=_APART_TOLS * cfg.contact_tol
         )
@@ -205,8 +206,28 @@ class StratifiedSpace:
         k = len(self.object_cols)
         dirs = np.random.default_rng(0).normal(size=(_PUSH_DIRS, k)) if k else np.zeros((0, 0))
         self._push_dirs = dirs / np.maximum(np.linalg.norm(dirs, axis=1, keepdims=True), 1e-12)
+        self._body_dofs = self._dofs_moving_bodies()
+        # (npairs, nv) per contact pair with a robot side: the coordinates that move its
+        # robot body (`free_cols`); zero rows for the other pairs
+        self._moves_body = np.zeros((len(self.pairs), self.nv), dtype=bool)
+        for i, p in enumerate(self.pairs):
+            if p.contact and self.object_side[i] and self.robot_pair[i]:
+                b = self.geo.body1[i] if self.object_side[i] == 2 else self.geo.body2[i]
+                self._moves_body[i] = self._body_dofs[b]
         self._reach = self._reach_clouds()
         self.proj.levers = self._levers()
+
+    def _dofs_moving_bodies(self) -> np.ndarray:
+        """(nbody, nv) bool: the coordinates that move each body (its own joints' and
+        its ancestors')."""
+        m = self.model
+        moves = np.zeros((m.nbody, m.nv), dtype=bool)
+        for b in range(1, m.nbody):
+            moves[b] = moves[m.body_parentid[b]]
+            for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]):
+                n = {0: 6, 1: 3}.get(int(m.jnt_type[j]), 1)  # free, ball, else one
+                moves[b, m.jnt_dofadr[j] : m.jnt_dofadr[j] + n] = True
+        return moves
 
     def _reach_clouds(self, samples: int = 512) -> list[Reach | None]:
         """Per contact pair between robot and object, where its robot body can be
@@ -220,8 +241,6 @@ class StratifiedSpace:
         """
         m = self.model
         clouds: list[Reach | None] = [None] * len(self.pairs)
-        # (nv,) per contact pair: the coordinates that move its robot body (`free_cols`)
-        self._moves_body = np.zeros((len(self.pairs), self.nv), dtype=bool)
         todo = [
             i
             for i, p in enumerate(self.pairs)
@@ -245,11 +264,6 @@ class StratifiedSpace:
             mujoco.mj_kinematics(m, d)
             xpos[k] = d.xpos[bodies]
             xmat[k] = d.xmat[bodies].reshape(-1, 3, 3)
-        # the robot coordinates that move each body (its chain), from its Jacobian
-        d.qpos[:] = self.start_q
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        jp, jr = np.zeros((3, self.nv)), np.zeros((3, self.nv))
         for i in todo:
             j = bodies.index(body[i])
             p = self.pairs[i]
@@ -258,9 +272,6 @@ class StratifiedSpace:
             pts = xpos[:, j] + xmat[:, j] @ local
             gap = np.linalg.norm(pts[:, None] - pts[None], axis=2)
             np.fill_diagonal(gap, np.inf)
-            mujoco.mj_jacBody(m, d, jp, jr, body[i])
-            moves = np.any(jp != 0.0, axis=0) | np.any(jr != 0.0, axis=0)
-            self._moves_body[i] = moves
             clouds[i] = Reach(
                 xpos[:, j].copy(), xmat[:, j].copy(), float(np.median(gap.min(axis=1))), qs
             )
@@ -281,13 +292,6 @@ class StratifiedSpace:
             m.jnt_type[dof_jnt],
             [int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_BALL)],
         )
-        # the dofs that move each body: its own joints and those of its ancestors
-        moves = np.zeros((m.nbody, m.nv), dtype=bool)
-        for b in range(1, m.nbody):
-            moves[b] = moves[m.body_parentid[b]]
-            for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]):
-                n = {0: 6, 1: 3}.get(int(m.jnt_type[j]), 1)
-                moves[b, m.jnt_dofadr[j] : m.jnt_dofadr[j] + n] = True
         reach = np.zeros((m.ngeom, m.nv))
         for _ in range(samples):
             d.qpos[:] = self.random_config(rng, self.start_q)
@@ -297,7 +301,7 @@ class StratifiedSpace:
                 + m.geom_rbound[:, None]
             )
             reach = np.maximum(reach, np.where(hinge_like[None, :], 1.1 * far, 1.0))
-        reach *= moves[m.geom_bodyid]
+        reach *= self._body_dofs[m.geom_bodyid]
         levers = np.zeros((len(self.pairs), m.nv))
         for i, p in enumerate(self.pairs):
             for geoms in (p.geom_ids1, p.geom_ids2):
@@ -481,6 +485,7 @@ class StratifiedSpace:
         b_obj = int(geo.body2[pair] if side == 2 else geo.body1[pair])
         b_rob = int(geo.body1[pair] if side == 2 else geo.body2[pair])
         p_rob = p1 if side == 2 else p2
+        l_rob = geo.to_local(b_rob, p_rob)
         obj = np.zeros(self.nv)
         obj[self.object_cols] = desired[self.object_cols]
         target = self._face_point(
@@ -491,11 +496,10 @@ class StratifiedSpace:
             float(self.cone_cos[pair]),
             float(self._robot_reach[pair]),
             reach=self._reach[pair],
-            robot_point=geo.to_local(b_rob, p_rob),
+            robot_point=l_rob,
         )
         if target is None:
             return None
-        l_rob = geo.to_local(b_rob, p_rob)
         q0 = q
         q = self._pin_point(q0, b_rob, l_rob, target, cols)
         reach = self._reach[pair]
@@ -944,23 +948,23 @@ class StratifiedSpace:
                 wps or not self.goal.reached(state.q, state.active)
             ):
                 return Segment(tuple(wps), "goal")
+            delta = self.difference(q, target)[cols] * steer
+            rows = stack_rows(self.geo, active, anchors, cols, self.offset)
+            P = tangent_projector(rows.J, steer_winv)
+            if P is None:
+                return Segment(tuple(wps), "licq")
             cone = self._cone_data(active) if object_free else None
             points = self._cone_points(cone) if cone else []
-            d_or_end = self._step_direction(
-                q,
-                target,
-                active,
-                anchors,
-                cols,
-                steer,
-                steer_winv,
-                phi,
-                cone if drive_object else None,
-                avoid,
-            )
-            if isinstance(d_or_end, str):
-                return Segment(tuple(wps), d_or_end)
-            d = d_or_end
+            d = P @ delta
+            d = self._slide(rows.J, phi, d, delta, cols, steer_winv, active, avoid)
+            if drive_object and cone:
+                # an object motion near the asked one that every contact cone admits and
+                # that slides along the obstacles it touches; the robot follows it
+                d_obj = self._push_direction(cone, delta, cols, phi)
+                if d_obj is None:
+                    return Segment(tuple(wps), "cone")
+                d = P @ d_obj
+                d = self._slide(rows.J, phi, d, d_obj, cols, steer_winv, active, avoid)
             nrm = float(np.sqrt(np.sum(d * d / winv)))
             if nrm < 1e-3 * cfg.step:
                 return Segment(tuple(wps), "reached" if dist < cfg.step else "stuck")
@@ -1021,40 +1025,6 @@ class StratifiedSpace:
             if pr.active != active:
                 return Segment(tuple(wps), "contact")
         return Segment(tuple(wps), "steps")
-
-    def _step_direction(
-        self,
-        q: np.ndarray,
-        target: np.ndarray,
-        active: tuple[int, ...],
-        anchors: tuple[Anchor, ...],
-        cols: np.ndarray,
-        steer: np.ndarray,
-        steer_winv: np.ndarray,
-        phi: np.ndarray,
-        cone: list[ConeRow] | None,
-        avoid: np.ndarray | None,
-    ) -> np.ndarray | str:
-        """The direction (len(cols),) of a geodesic step over `cols` toward `target`, or
-        why there is none ("licq", "cone"): the direction to the target on ker J_A, slid
-        along near surfaces that must stay apart; with `cone` (a push), the object motion
-        nearest the asked one that every contact cone admits, the robot following."""
-        delta = self.difference(q, target)[cols] * steer
-        rows = stack_rows(self.geo, active, anchors, cols, self.offset)
-        P = tangent_projector(rows.J, steer_winv)
-        if P is None:
-            return "licq"
-        d = P @ delta
-        d = self._slide(rows.J, phi, d, delta, cols, steer_winv, active, avoid)
-        if cone:
-            # an object motion near the asked one that every contact cone admits and
-            # that slides along the obstacles it touches; the robot follows it
-            d_obj = self._push_direction(cone, delta, cols, phi)
-            if d_obj is None:
-                return "cone"
-            d = P @ d_obj
-            d = self._slide(rows.J, phi, d, d_obj, cols, steer_winv, active, avoid)
-        return d
 
     def _refine(
         self,
