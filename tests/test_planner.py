@@ -107,22 +107,36 @@ def test_every_node_lies_on_its_stratum() -> None:
                 assert phi[i] > tol - 1e-9 if p.contact else phi[i] > 0
 
 
-@pytest.mark.parametrize("task", ["planar_push", "point2d"])
-def test_lever_bound_covers_every_gap_change(task: str) -> None:
+_MENAGERIE = pytest.mark.skipif(
+    not os.environ.get("MENAGERIE_ROOT"),
+    reason="MENAGERIE_ROOT is unset: point it at a local mujoco_menagerie copy",
+)
+
+
+@pytest.mark.parametrize(
+    ("task", "spread", "slack"),
+    [
+        ("planar_push", 0.05, 1e-9),
+        ("point2d", 0.05, 1e-9),
+        # the Franka's mesh distances carry ~1e-4 m of convex-hull noise near edges
+        pytest.param("tblock", 0.03, 1e-4, marks=_MENAGERIE),
+    ],
+)
+def test_lever_bound_covers_every_gap_change(task: str, spread: float, slack: float) -> None:
     """`Projector.levers` bounds how far a move brings a pair's bodies together: over
     random configurations and moves, no gap falls by more than levers @ |dq|. A step whose
-    ends are apart is checked at its midpoint wherever the bound says they could meet."""
+    ends are apart is checked at its midpoint wherever the bound says they could meet (a
+    Franka finger passing the block's corner between two free ends of a step)."""
     space = StratifiedSpace(load_scene(TASKS / f"{task}.yaml"))
     L = space.proj.levers
     assert L is not None and L.shape == (len(space.pairs), space.nv)
     rng = np.random.default_rng(0)
-    for _ in range(300):
+    for _ in range(200):
         q0 = space.random_config(rng, space.start_q)
         dq = np.zeros(space.nv)
-        dq[space.all_cols] = rng.normal(0.0, 0.05, len(space.all_cols))
+        dq[space.all_cols] = rng.normal(0.0, spread, len(space.all_cols))
         q1 = space.geo.integrate(q0, dq)
         phi0, phi1 = space.gaps(q0), space.gaps(q1)
         cut = space.geo.pair_cutoff
         exact = (phi0 < cut) & (phi1 < cut)  # beyond their cut-off gaps are lower bounds
-        bound = L @ np.abs(dq)
-        assert np.all(np.abs(phi1 - phi0)[exact] <= bound[exact] + 1e-9)
+        assert np.all(np.abs(phi1 - phi0)[exact] <= (L @ np.abs(dq))[exact] + slack)

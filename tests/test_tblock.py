@@ -153,22 +153,3 @@ def test_push_direction_keeps_an_admissible_motion_and_steers_one_that_is_not(
         else:
             steered += 1
     assert kept + steered >= 5
-
-
-def test_lever_bound_covers_every_gap_change(space: StratifiedSpace) -> None:
-    """The Franka's levers (`Projector.levers`) bound how far a move brings any pair's
-    bodies together, so a step is checked at its midpoint wherever its two ends could be
-    apart with the bodies meeting between them (a finger past the block's corner)."""
-    L = space.proj.levers
-    assert L is not None
-    rng = np.random.default_rng(0)
-    for _ in range(200):
-        q0 = space.random_config(rng, space.start_q)
-        dq = np.zeros(space.nv)
-        dq[space.all_cols] = rng.normal(0.0, 0.03, len(space.all_cols))
-        q1 = space.geo.integrate(q0, dq)
-        phi0, phi1 = space.gaps(q0), space.gaps(q1)
-        cut = space.geo.pair_cutoff
-        exact = (phi0 < cut) & (phi1 < cut)
-        # mesh distances carry ~1e-4 m of convex-hull noise near edges
-        assert np.all(np.abs(phi1 - phi0)[exact] <= (L @ np.abs(dq))[exact] + 1e-4)
