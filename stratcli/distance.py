@@ -65,7 +65,8 @@ class Geometry:
         self.g2 = np.array(g2, dtype=np.intp)
         self.starts = np.array(starts, dtype=np.intp)
         self.ends = np.append(self.starts[1:], len(g1)).astype(np.intp)
-        self.cut_gp = np.repeat(self.pair_cutoff, self.ends - self.starts)  # (ngp,)
+        self._sizes = self.ends - self.starts  # geom pairs per body pair
+        self.cut_gp = np.repeat(self.pair_cutoff, self._sizes)  # (ngp,)
         self._cut_list = self.cut_gp.tolist()
         self._g1_list = g1
         self._g2_list = g2
@@ -89,7 +90,6 @@ class Geometry:
         self._isbox = isbox[self.g1] | isbox[self.g2]  # geom pairs with a box
         self._box_of = np.where(isbox[self.g2], self.g2, self.g1)  # geom 2 if both are
         self._other_of = np.where(isbox[self.g2], self.g1, self.g2)
-        self._sizes = self.ends - self.starts
         # bounding body pairs first pays where a body pair has many geom pairs (a hand
         # of boxes: 14 on average); with a few, it costs more numpy calls than it saves
         self._cull = len(g1) >= 4 * max(self.npairs, 1)

@@ -17,7 +17,7 @@ from stratcli.distance import Geometry
 from stratcli.goal import Goal
 from stratcli.projection import Projection, Projector
 from stratcli.scene import Scene
-from stratcli.stratum import Anchor, State, stack_rows, tangent_projector
+from stratcli.stratum import Anchor, State, pin_rows, stack_rows, tangent_projector
 
 _APART_TOLS = 10.0  # an apart pair is queried within this many contact tolerances
 _LIFT_STEPS = 4.0  # a sticking contact's first step off its point, in steps
@@ -184,9 +184,9 @@ class StratifiedSpace:
         self._static_boxes = sorted(static)
         # how far each pair's robot body reaches from its frame: its geoms' far points
         self._robot_reach = np.zeros(len(scene.pairs))
-        for i, p in enumerate(scene.pairs):
+        for i in range(len(scene.pairs)):
             if self.object_side[i]:
-                g = list(p.geom_ids1 if self.object_side[i] == 2 else p.geom_ids2)
+                _b, g = self._robot_side(i)
                 if g:
                     far = np.linalg.norm(m.geom_pos[g], axis=1) + m.geom_rbound[g]
                     self._robot_reach[i] = float(np.max(far))
@@ -212,10 +212,17 @@ class StratifiedSpace:
         self._moves_body = np.zeros((len(self.pairs), self.nv), dtype=bool)
         for i, p in enumerate(self.pairs):
             if p.contact and self.object_side[i] and self.robot_pair[i]:
-                b = self.geo.body1[i] if self.object_side[i] == 2 else self.geo.body2[i]
-                self._moves_body[i] = self._body_dofs[b]
+                self._moves_body[i] = self._body_dofs[self._robot_side(i)[0]]
         self._reach = self._reach_clouds()
         self.proj.levers = self._levers()
+
+    def _robot_side(self, pair: int) -> tuple[int, list[int]]:
+        """The body and geoms of a pair's side that is not the object (of a pair with an
+        object side)."""
+        p = self.pairs[pair]
+        if self.object_side[pair] == 2:
+            return int(self.geo.body1[pair]), list(p.geom_ids1)
+        return int(self.geo.body2[pair]), list(p.geom_ids2)
 
     def _dofs_moving_bodies(self) -> np.ndarray:
         """(nbody, nv) bool: the coordinates that move each body (its own joints' and
@@ -248,10 +255,7 @@ class StratifiedSpace:
         ]
         if not todo:
             return clouds
-        body = {
-            i: int(self.geo.body1[i] if self.object_side[i] == 2 else self.geo.body2[i])
-            for i in todo
-        }
+        body = {i: self._robot_side(i)[0] for i in todo}
         bodies = sorted(set(body.values()))
         d = mujoco.MjData(m)
         rng = np.random.default_rng(0)
@@ -266,8 +270,7 @@ class StratifiedSpace:
             xmat[k] = d.xmat[bodies].reshape(-1, 3, 3)
         for i in todo:
             j = bodies.index(body[i])
-            p = self.pairs[i]
-            g = list(p.geom_ids1 if self.object_side[i] == 2 else p.geom_ids2)
+            g = self._robot_side(i)[1]
             local = m.geom_pos[g].mean(axis=0) if g else np.zeros(3)
             pts = xpos[:, j] + xmat[:, j] @ local
             gap = np.linalg.norm(pts[:, None] - pts[None], axis=2)
@@ -882,12 +885,8 @@ class StratifiedSpace:
         """(<= 2, len(cols)): the velocity of a sticking pair's recorded points apart from
         each other across its normal (the slip a lift-off must not have); a row the
         coordinates cannot change (across a planar task's plane) is left out."""
-        geo = self.geo
-        b1, b2 = int(geo.body1[pair]), int(geo.body2[pair])
-        w1 = geo.to_world(b1, anchor.local1)
-        w2 = geo.to_world(b2, anchor.local2)
-        J = (geo.point_jacobian(b1, w1) - geo.point_jacobian(b2, w2))[:, cols]
-        _p1, _p2, n = geo.witness(pair)
+        _h, J = pin_rows(self.geo, anchor, cols)
+        _p1, _p2, n = self.geo.witness(pair)
         rows = np.linalg.svd(n[None, :])[2][1:] @ J  # two unit vectors across the normal
         return rows[np.abs(rows).max(axis=1) > 1e-9 * max(1.0, float(np.abs(J).max()))]
 

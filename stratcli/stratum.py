@@ -8,7 +8,15 @@ import numpy as np
 
 from stratcli.distance import Geometry
 
-__all__ = ["Anchor", "State", "Rows", "stack_rows", "tangent_projector", "licq_rank"]
+__all__ = [
+    "Anchor",
+    "State",
+    "Rows",
+    "stack_rows",
+    "pin_rows",
+    "tangent_projector",
+    "licq_rank",
+]
 
 
 @dataclass(frozen=True)
@@ -66,8 +74,6 @@ def stack_rows(
     h = np.empty(k)
     J = np.empty((k, len(cols)))
     r = 0
-    jac1 = np.zeros((3, geo.model.nv))
-    jac2 = np.zeros((3, geo.model.nv))
     for i in active:
         a = pinned.get(i)
         if a is None:
@@ -75,13 +81,7 @@ def stack_rows(
             h[r] = geo.phi[i] - offset
             r += 1
         else:
-            b1, b2 = int(geo.body1[i]), int(geo.body2[i])
-            w1 = geo.to_world(b1, a.local1)
-            w2 = geo.to_world(b2, a.local2)
-            geo.point_jacobian(b1, w1, jac1)
-            geo.point_jacobian(b2, w2, jac2)
-            h[r : r + 3] = w1 - w2
-            J[r : r + 3] = (jac1 - jac2)[:, cols]
+            h[r : r + 3], J[r : r + 3] = pin_rows(geo, a, cols)
             r += 3
     if pinned:
         # a pin row that no free coordinate can change (the normal to a planar task's
@@ -90,6 +90,17 @@ def stack_rows(
         if not keep.all():
             h, J = h[keep], J[keep]
     return Rows(h, J)
+
+
+def pin_rows(geo: Geometry, anchor: Anchor, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A sticking anchor's three rows at the geometry's current state: its recorded
+    points' separation in the world, body1's minus body2's (3,), and its Jacobian over
+    `cols` (3, len(cols))."""
+    b1, b2 = int(geo.body1[anchor.pair]), int(geo.body2[anchor.pair])
+    w1 = geo.to_world(b1, anchor.local1)
+    w2 = geo.to_world(b2, anchor.local2)
+    J = geo.point_jacobian(b1, w1) - geo.point_jacobian(b2, w2)
+    return w1 - w2, J[:, cols]
 
 
 def licq_rank(J: np.ndarray, *, rtol: float = 1e-8) -> int:
