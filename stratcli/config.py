@@ -27,6 +27,13 @@ class PlannerConfig(BaseModel):
     standoff: float = Field(
         0.02, gt=0, description="gap of the pre-contact pose an approach aims at [m]"
     )
+    slide_gap: float = Field(
+        0.005,
+        gt=0,
+        description="a surface that must stay apart, within 5 contact tolerances, is slid"
+        " along (its gap held to first order) once a step would bring it nearer than this;"
+        " above it the gap may close freely [m]",
+    )
     extend_steps: int = Field(30, gt=0, description="geodesic steps per extension at most")
     object_weight: float = Field(
         1.0,

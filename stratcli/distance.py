@@ -187,26 +187,25 @@ class Geometry:
             lb_pair = np.sqrt(np.einsum("ij,ij->i", dc, dc)) - self._s_rsum
             phi_gp[:] = np.repeat(lb_pair, self._sizes)
             sub = np.flatnonzero(np.repeat(lb_pair < self.pair_cutoff, self._sizes))
-            g1s, g2s, rsum = self.g1[sub], self.g2[sub], self.rsum[sub]
-            isbox, box, other = self._isbox[sub], self._box_of[sub], self._other_of[sub]
         else:
             sub = self._all
-            g1s, g2s, rsum = self.g1, self.g2, self.rsum
-            isbox, box, other = self._isbox, self._box_of, self._other_of
-        diff = xpos[g1s] - xpos[g2s]
-        lb = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - rsum
-        ks = np.flatnonzero(isbox)
+        diff = xpos[self.g1[sub]] - xpos[self.g2[sub]]
+        lb = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - self.rsum[sub]
+        if self._cull:
+            lb = np.maximum(lb, phi_gp[sub])  # the sphere around a body may be the tighter
+        phi_gp[sub] = lb
+        # geom pairs whose spheres come within the cut-off; where one is a box, the
+        # distance from the other's sphere to the box is the tighter bound
+        cand = sub[(lb < self.cut_gp[sub]) | self.unbounded[sub]]
+        ks = cand[self._isbox[cand]]
         if len(ks):
-            b, o = box[ks], other[ks]
+            b, o = self._box_of[ks], self._other_of[ks]
             Rb = d.geom_xmat[b].reshape(-1, 3, 3)
             local = np.einsum("kji,kj->ki", Rb, xpos[o] - xpos[b])
             out = np.maximum(np.abs(local) - self._box_size[b], 0.0)
             bound = np.sqrt(np.einsum("ij,ij->i", out, out)) - m.geom_rbound[o]
-            lb[ks] = np.maximum(lb[ks], bound)
-        if self._cull:
-            lb = np.maximum(lb, phi_gp[sub])  # the sphere around a body may be the tighter
-        phi_gp[sub] = lb
-        near = sub[(lb < self.cut_gp[sub]) | self.unbounded[sub]]
+            phi_gp[ks] = np.maximum(phi_gp[ks], bound)
+        near = cand[(phi_gp[cand] < self.cut_gp[cand]) | self.unbounded[cand]]
         self.queried[:] = False
         self.queried[near] = True
         cut, g1, g2, rows = self._cut_list, self._g1_list, self._g2_list, self._fromto_rows

@@ -1087,9 +1087,10 @@ class StratifiedSpace:
         """The step d with its approach to nearby surfaces that must stay apart removed.
 
         An apart pair (or an avoided contact pair) within a few tolerances whose gap the
-        step would close gets its gap held to first order: the move slides along that
-        surface instead of stopping at it (a block along an obstacle, a hand along the
-        table). Returns d unchanged when nothing is near or the rows are degenerate.
+        step would bring below `slide_gap` gets its gap held to first order: the move
+        slides along that surface instead of stopping at it (a block along an obstacle, a
+        hand along the table). Returns d unchanged when nothing is near or the rows are
+        degenerate.
         """
         must = self.proj.apart if avoid is None else self.proj.apart | avoid
         if active:
@@ -1100,8 +1101,18 @@ class StratifiedSpace:
             return d
         grads = {j: self.geo.gradient(j)[cols] for j in near.tolist()}
         held: list[int] = []
+        w = self.weights[cols]
         for _ in range(2):
-            added = [j for j, g in grads.items() if j not in held and float(g @ d) < 0.0]
+            # held: a surface the step (at its length) would bring nearer than slide_gap
+            nrm = float(np.sqrt(np.sum(w * d * d)))
+            s = min(1.0, self.cfg.step / nrm) if nrm > 0.0 else 1.0
+            added = [
+                j
+                for j, g in grads.items()
+                if j not in held
+                and float(g @ d) < 0.0
+                and phi[j] + s * float(g @ d) < self.cfg.slide_gap
+            ]
             if not added:
                 break
             held += added

@@ -90,6 +90,12 @@ planner:
   cutoff: 0.03
   reach: 0.03
   standoff: 0.01
+  # the finger bases sit 5-7 mm from their own middle links over most of the joint range
+  # (if_bs / if_md): with the default 5 mm every approach slid along that gap and most
+  # stopped short. Measured (24 seeds, 40 s, scratch bench): 0.0025 solved 23/24, median
+  # 13.3 s; 0.0015 21/24, 14.5 s; the default 20/24 within 40 s, median 19.8 s
+  # (the same seeds of the 48-seed bench at ce833d8)
+  slide_gap: 0.0025
   time_limit: 60.0
   # the guide (the cube's turn alone, start to goal) in poses about 10 degrees apart (the
   # cube's radius is 55 mm): the default 5 cm would be three poses 50 degrees apart.

@@ -40,7 +40,9 @@ goal:
     pos_tol: 0.02
     yaw_tol_deg: 10
 planner:
-  step: 0.03
+  # measured (24 seeds, 20 s, scratch bench): 0.045 solved 24/24, median 1.59 s; 0.03
+  # 24/24, 2.13 s (the same seeds of the 48-seed bench at ce833d8); 0.06 23/24, 1.40 s
+  step: 0.045
   time_limit: 30.0
   cutoff: 0.05
   # most growths push the block along its guide (measured: 0.9 solved 24/24 of a

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import subprocess
 import sys
@@ -140,3 +141,33 @@ def test_lever_bound_covers_every_gap_change(task: str, spread: float, slack: fl
         cut = space.geo.pair_cutoff
         exact = (phi0 < cut) & (phi1 < cut)  # beyond their cut-off gaps are lower bounds
         assert np.all(np.abs(phi1 - phi0)[exact] <= (L @ np.abs(dq))[exact] + slack)
+
+
+@pytest.mark.parametrize(("slide_gap", "held"), [(0.005, True), (0.002, False)])
+def test_a_surface_is_slid_along_only_below_slide_gap(slide_gap: float, held: bool) -> None:
+    """The pusher 4 mm from the obstacle, a step mostly along its face and 1 mm into it:
+    with the default slide_gap (5 mm) the approach to the face is taken out of the step
+    (the move slides along it); with 2 mm the gap may close to 3 mm, so the step is kept."""
+    scene = load_scene(TASKS / "planar_push.yaml")
+    scene = dataclasses.replace(
+        scene, planner=scene.planner.model_copy(update={"slide_gap": slide_gap})
+    )
+    space = StratifiedSpace(scene)
+    q = space.start_q.copy()
+    m = space.model
+    q[m.joint("pusher_x").qposadr[0]] = 0.18 - 0.015 - 0.004  # obstacle face at x = 0.18
+    q[m.joint("pusher_y").qposadr[0]] = 0.0
+    phi = space.gaps(q)
+    (pair,) = [i for i, p in enumerate(scene.pairs) if {p.body1, p.body2} == {"pusher", "obstacle"}]
+    assert phi[pair] == pytest.approx(0.004, abs=1e-6)
+    cols = space.robot_cols
+    delta = np.zeros(len(cols))
+    x = [k for k, c in enumerate(cols.tolist()) if m.dof_jntid[c] == m.joint("pusher_x").id][0]
+    delta[x], delta[1 - x] = 0.1, 1.0  # toward the face at a tenth of the slope
+    delta *= space.cfg.step / np.linalg.norm(delta)
+    winv = 1.0 / space.weights[cols]
+    d = space._slide(np.zeros((0, len(cols))), phi, delta.copy(), delta, cols, winv, (), None)
+    if held:
+        assert abs(d[x]) < 1e-9 and abs(d[1 - x]) > 0.5 * abs(delta[1 - x])
+    else:
+        np.testing.assert_allclose(d, delta)
