@@ -1105,13 +1105,13 @@ class StratifiedSpace:
         for _ in range(2):
             # held: a surface the step (at its length) would bring nearer than slide_gap
             nrm = float(np.sqrt(np.sum(w * d * d)))
-            s = min(1.0, self.cfg.step / nrm) if nrm > 0.0 else 1.0
+            scale = min(1.0, self.cfg.step / nrm) if nrm > 0.0 else 1.0
             added = [
                 j
                 for j, g in grads.items()
                 if j not in held
                 and float(g @ d) < 0.0
-                and phi[j] + s * float(g @ d) < self.cfg.slide_gap
+                and phi[j] + scale * float(g @ d) < self.cfg.slide_gap
             ]
             if not added:
                 break
