@@ -486,7 +486,7 @@ class StratifiedSpace:
         self.proj.evaluate(q)
         p1, p2, _n = geo.witness(pair)
         b_obj = int(geo.body2[pair] if side == 2 else geo.body1[pair])
-        b_rob = int(geo.body1[pair] if side == 2 else geo.body2[pair])
+        b_rob = self._robot_side(pair)[0]
         p_rob = p1 if side == 2 else p2
         l_rob = geo.to_local(b_rob, p_rob)
         obj = np.zeros(self.nv)
@@ -820,7 +820,8 @@ class StratifiedSpace:
             g = self.geo.gradient(pair)[cols]
             rows = stack_rows(self.geo, rest, anchors, cols, self.offset)
             J = rows.J
-            if pin is not None and phi[pair] <= self.contact_tol:
+            lifting = pin is not None and phi[pair] <= self.contact_tol
+            if lifting:
                 # a sticking contact lets go by lifting off its point: while it is still
                 # in contact its recorded points must not slide apart
                 J = np.vstack([J, self._slip_rows(pair, pin, cols)])
@@ -838,11 +839,7 @@ class StratifiedSpace:
             # fingertip rose a fraction of a millimetre each, still labelled held, and its
             # recorded points drifted apart past contact_tol (3 of 24 cube plans failed
             # strat check there); the step's midpoint is still checked
-            cap = (
-                _LIFT_STEPS * cfg.step
-                if pin is not None and phi[pair] <= self.contact_tol
-                else cfg.step
-            )
+            cap = _LIFT_STEPS * cfg.step if lifting else cfg.step
             if nrm > cap:
                 d *= cap / nrm
             dq = np.zeros(self.nv)
