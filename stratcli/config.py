@@ -34,6 +34,12 @@ class PlannerConfig(BaseModel):
         " along (its gap held to first order) once a step would bring it nearer than this;"
         " above it the gap may close freely [m]",
     )
+    hold_apart: bool = Field(
+        True,
+        description="a step whose correction back onto the stratum closes a pair that must"
+        " stay apart holds that pair at a small gap and corrects again (the arm slides"
+        " along an obstacle while its contact follows the object) instead of ending there",
+    )
     extend_steps: int = Field(30, gt=0, description="geodesic steps per extension at most")
     object_weight: float = Field(
         1.0,

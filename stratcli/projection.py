@@ -9,9 +9,12 @@ import numpy as np
 
 from stratcli.distance import Geometry
 from stratcli.scene import PairSpec
-from stratcli.stratum import Anchor, licq_rank, stack_rows
+from stratcli.stratum import Anchor, Rows, licq_rank, stack_rows
 
 __all__ = ["Projection", "Projector"]
+
+_HOLD_TOLS = 2.0  # an apart pair held by hold_apart sits this many contact tolerances apart
+_HOLD_ITERS = 5  # Newton iterations a hold may take
 
 
 @dataclass(frozen=True)
@@ -246,6 +249,7 @@ class Projector:
         pin_gap: bool = True,
         through: bool = False,
         winv: np.ndarray | None = None,
+        hold_apart: bool = False,
     ) -> Projection:
         """Project q0 onto the stratum of `active` over the tangent columns `cols`.
 
@@ -271,6 +275,12 @@ class Projector:
                 labelled there.
             winv: (nv,) inverse weights for this projection instead of the metric's (a
                 push weighs the object's coordinates heavily, so the robot follows).
+            hold_apart: with `through`, an end where a pair that must stay apart has
+                closed is not refused at once: those pairs are held at a small gap
+                (`_HOLD_TOLS` tolerances, a row each, as an active inequality) and the
+                solve goes on, twice at most, `_HOLD_ITERS` iterations each. The
+                correction that keeps a push's contact then slides the arm along an
+                obstacle instead of into it.
 
         Returns:
             A Projection labelled by the active set reached.
@@ -285,15 +295,32 @@ class Projector:
         path: list[np.ndarray] = []
         winv = (self.winv if winv is None else winv)[cols]
         residual = np.inf
-        for it in range(max_iter + 1):
+        held: list[int] = []  # apart pairs held at a small gap (hold_apart)
+        limit = max_iter  # iterations; each hold adds a few
+        holds = 0
+        rank_at = 0  # the iteration that checks LICQ: the first, and the first after a hold
+        for it in range(max_iter + 2 * _HOLD_ITERS + 1):
             rows = stack_rows(self.geo, tuple(sorted(A)), anchors, cols, self.offset)
+            if held:
+                rows = Rows(
+                    np.concatenate([rows.h, phi[held] - _HOLD_TOLS * self.contact_tol]),
+                    np.vstack([rows.J, *(self.geo.gradient(j)[cols] for j in held)]),
+                )
             residual = float(np.max(np.abs(rows.h))) if len(rows.h) else 0.0
             if not np.isfinite(residual):
                 return self._fail(q, it, residual, A, anchors, "nan")
             if residual < tol and through:
+                closed = self.apart & (phi <= self.contact_tol)
+                if np.any(closed):
+                    if not hold_apart or holds == 2:
+                        return self._fail(q, it, residual, A, anchors, "apart")
+                    # hold them at a small gap (a row each) and solve on
+                    held += np.flatnonzero(closed).tolist()
+                    holds += 1
+                    limit = max(limit, it + _HOLD_ITERS)
+                    rank_at = it + 1
+                    continue
                 through = False  # the end: label it, and refuse it where it penetrates
-                if np.any(self.apart & (phi <= self.contact_tol)):
-                    return self._fail(q, it, residual, A, anchors, "apart")
                 if np.any(self.contact & (phi < -0.5 * self.contact_tol)):
                     return self._fail(q, it, residual, A, anchors, "penetration")
                 before = set(A)
@@ -308,12 +335,12 @@ class Projector:
                         return self._fail(q, it, residual, A, anchors, "pin gap")
                 anchors = self.record_anchors(A, anchors)
                 return Projection(q, True, it, residual, tuple(sorted(A)), anchors, tuple(path))
-            if it == max_iter:
+            if it >= limit:
                 break
-            if it == 0 and (
+            if it == rank_at and (
                 rows.J.shape[0] > len(cols) or licq_rank(rows.J * np.sqrt(winv)) < rows.J.shape[0]
             ):
-                return self._fail(q, it, residual, A, anchors, "licq")
+                return self._fail(q, it, residual, A, anchors, "apart" if held else "licq")
             JW = rows.J * winv  # (k, c)
             try:
                 y = np.linalg.solve(JW @ rows.J.T, rows.h)
@@ -344,7 +371,7 @@ class Projector:
                     anchors = anchors + self.record_anchors(closed, ())
             if record:
                 path.append(q.copy())
-        return self._fail(q, max_iter, residual, A, anchors, "diverged")
+        return self._fail(q, limit, residual, A, anchors, "diverged")
 
     def _fail(
         self,

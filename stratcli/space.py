@@ -984,6 +984,7 @@ class StratifiedSpace:
                 phi0=phi1,
                 winv=push_winv,
                 through=True,
+                hold_apart=cfg.hold_apart,
             )
             if not pr.converged:
                 return Segment(tuple(wps), "projection")

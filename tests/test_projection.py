@@ -301,6 +301,52 @@ def test_apart_pair_stops_the_projection(push: StratifiedSpace) -> None:
     assert pr.q[0] < 0.18  # on the near side (obstacle faces at x = 0.18, 0.22)
 
 
+# A sphere robot (radius 0.05, x and y slides) above a floor (top face y = 0) and a post
+# standing on it just left of the foot of the perpendicular (faces x = -0.12 and -0.04).
+POST_XML = """
+<mujoco model="post">
+  <worldbody>
+    <body name="floor" pos="0 -0.1 0"><geom type="box" size="0.8 0.1 0.1"/></body>
+    <body name="post" pos="-0.08 0.05 0"><geom type="box" size="0.04 0.05 0.1"/></body>
+    <body name="robot">
+      <joint name="x" type="slide" axis="1 0 0"/>
+      <joint name="y" type="slide" axis="0 1 0"/>
+      <geom name="robot" type="sphere" size="0.05"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+@pytest.mark.parametrize("hold", [False, True])
+def test_hold_apart_slides_the_landing_off_an_apart_pair(hold: bool) -> None:
+    """Straight down onto the floor the robot would land inside the post (a projection
+    through surfaces checks only its end). Refused without hold_apart; with it the post is
+    held at two tolerances and the robot lands on the floor beside it."""
+    m = mujoco.MjModel.from_xml_string(POST_XML)
+    specs = [pair_spec(m, "robot", "floor"), pair_spec(m, "robot", "post", contact=False)]
+    proj = Projector(
+        Geometry(m, specs, cutoff=1.0),
+        specs,
+        contact_tol=1e-3,
+        offset=5e-4,
+        lower=np.full(m.nq, -np.inf),
+        upper=np.full(m.nq, np.inf),
+        winv=np.ones(m.nv),
+    )
+    q0 = np.array([0.0, 0.3])
+    assert np.all(proj.evaluate(q0) > 0.1)
+    pr = proj.project(q0, (0,), (), np.arange(2), through=True, hold_apart=hold)
+    if not hold:
+        assert not pr.converged and pr.reason == "apart"
+        return
+    assert pr.converged and pr.active == (0,)
+    phi = proj.evaluate(pr.q)
+    assert phi[0] == pytest.approx(proj.offset, abs=LAND)
+    assert phi[1] == pytest.approx(2.0 * proj.contact_tol, abs=LAND)
+    np.testing.assert_allclose(pr.q, [-0.04 + 0.05 + 0.002, 0.05 + 5e-4], atol=1e-6)
+
+
 def test_apart_pair_touching_at_the_start_fails_at_once(push: StratifiedSpace) -> None:
     proj = push.proj
     q0 = np.array([0.18 - 0.015 - 1e-4, 0.0, 0.4, 0.0, 0.0])  # pusher at the obstacle
