@@ -40,6 +40,12 @@ class PlannerConfig(BaseModel):
         " stay apart holds that pair at a small gap and corrects again (the arm slides"
         " along an obstacle while its contact follows the object) instead of ending there",
     )
+    free_stride: float = Field(
+        1.0,
+        ge=1,
+        description="a step of the robot alone may be up to this many steps long where no"
+        " gap it can change could come within 5 contact tolerances on the way (lever bound)",
+    )
     extend_steps: int = Field(30, gt=0, description="geodesic steps per extension at most")
     object_weight: float = Field(
         1.0,

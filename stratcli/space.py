@@ -964,8 +964,9 @@ class StratifiedSpace:
             nrm = float(np.sqrt(np.sum(d * d / winv)))
             if nrm < 1e-3 * cfg.step:
                 return Segment(tuple(wps), "reached" if dist < cfg.step else "stuck")
-            if nrm > cfg.step:
-                d *= cfg.step / nrm
+            cap = cfg.step if object_free else self._free_step(phi, d / nrm, cols)
+            if nrm > cap:
+                d *= cap / nrm
             dq = np.zeros(self.nv)
             dq[cols] = d
             q1, phi1, reason = self.proj.advance(q, phi, dq, set(active), avoid=avoid)
@@ -1022,6 +1023,23 @@ class StratifiedSpace:
             if pr.active != active:
                 return Segment(tuple(wps), "contact")
         return Segment(tuple(wps), "steps")
+
+    def _free_step(self, phi: np.ndarray, u: np.ndarray, cols: np.ndarray) -> float:
+        """Length of a step of the robot alone along the unit direction u (over `cols`,
+        W-norm): up to `free_stride` steps where no gap it can change could come within 5
+        contact tolerances on the way (a gap changes by at most levers @ |dq|), else
+        `step`. Such a step needs no midpoint check."""
+        cfg = self.cfg
+        levers = self.proj.levers
+        if cfg.free_stride <= 1.0 or levers is None:
+            return cfg.step
+        rate = levers[:, cols] @ np.abs(u)
+        moving = rate > 1e-12
+        longest = cfg.free_stride * cfg.step
+        if np.any(moving):
+            room = phi[moving] - 5.0 * self.contact_tol
+            longest = min(longest, float(np.min(room / rate[moving])))
+        return max(cfg.step, longest)
 
     def _refine(
         self,

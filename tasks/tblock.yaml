@@ -43,6 +43,11 @@ planner:
   # measured (24 seeds, 20 s, scratch bench): 0.045 solved 24/24, median 1.59 s; 0.03
   # 24/24, 2.13 s (the same seeds of the 48-seed bench at ce833d8); 0.06 23/24, 1.40 s
   step: 0.045
+  # the arm alone may take up to 4 steps at once where the lever bound keeps every gap
+  # it can change above 5 contact tolerances: the arm's approaches cross free space.
+  # Measured (48 seeds, 20 s, each seed run with and without back to back): 47/48,
+  # median 1.63 s, against 46/48, 1.87 s (the cube: no different, so not set there)
+  free_stride: 4
   time_limit: 30.0
   cutoff: 0.05
   # most growths push the block along its guide (measured: 0.9 solved 24/24 of a

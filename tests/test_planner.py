@@ -171,3 +171,35 @@ def test_a_surface_is_slid_along_only_below_slide_gap(slide_gap: float, held: bo
         assert abs(d[x]) < 1e-9 and abs(d[1 - x]) > 0.5 * abs(delta[1 - x])
     else:
         np.testing.assert_allclose(d, delta)
+
+
+@pytest.mark.parametrize("stride", [1.0, 4.0])
+def test_a_robot_step_is_longer_only_where_the_lever_bound_leaves_room(stride: float) -> None:
+    """planner.free_stride: far from every body the pusher may take `stride` steps at once;
+    4 mm from the obstacle, heading for it, one step; a step as long as allowed keeps every
+    gap it can change above 5 contact tolerances."""
+    scene = load_scene(TASKS / "planar_push.yaml")
+    scene = dataclasses.replace(
+        scene, planner=scene.planner.model_copy(update={"free_stride": stride})
+    )
+    space = StratifiedSpace(scene)
+    m, cols, step = space.model, space.robot_cols, space.cfg.step
+    x = [k for k, c in enumerate(cols.tolist()) if m.dof_jntid[c] == m.joint("pusher_x").id][0]
+    toward = np.zeros(len(cols))
+    toward[x] = 1.0 / np.sqrt(space.weights[cols][x])  # +x, unit in the W-norm
+    far = space.start_q.copy()  # pusher at (-0.15, 0.1): its gaps above 9 cm
+    assert np.min(space.gaps(far)[space.robot_pair]) > 0.09
+    assert space._free_step(space.gaps(far), toward, cols) == pytest.approx(stride * step)
+    near = far.copy()
+    near[m.joint("pusher_x").qposadr[0]] = 0.18 - 0.015 - 0.004  # obstacle face at x = 0.18
+    near[m.joint("pusher_y").qposadr[0]] = -0.1
+    assert space._free_step(space.gaps(near), toward, cols) == pytest.approx(step)
+    mid = far.copy()
+    mid[m.joint("pusher_x").qposadr[0]] = 0.18 - 0.015 - 0.03  # 3 cm short of the face
+    mid[m.joint("pusher_y").qposadr[0]] = -0.1
+    length = space._free_step(space.gaps(mid), toward, cols)
+    assert step <= length <= stride * step
+    dq = np.zeros(space.nv)
+    dq[cols] = length * toward
+    end = space.geo.integrate(mid, dq)
+    assert space.gaps(end)[space.robot_pair].min() >= 5.0 * space.contact_tol - 1e-9
