@@ -105,12 +105,15 @@ def _cap_threads() -> None:
 def run_trial(spec: TrialSpec) -> dict[str, object]:
     """Plan one seed in this process and return its JSONL record.
 
-    The time is planning wall time after the model is loaded. A failure of the trial is
-    returned as an unsolved record with its reason, never raised.
+    The time is planning wall time after the model is loaded. Just before planning the
+    worker times the fixed reference workload (`stratcli.reference`, `reference_s`): the
+    machine's speed drifts, and time_s / reference_s compares across benches. A failure
+    of the trial is returned as an unsolved record with its reason, never raised.
     """
     _cap_threads()
     from stratcli.errors import StratError
     from stratcli.plan import save_plan
+    from stratcli.reference import reference_time
     from stratcli.scene import load_scene
     from stratcli.solve import default_plan_path, plan_scene, to_plan
 
@@ -118,6 +121,7 @@ def run_trial(spec: TrialSpec) -> dict[str, object]:
     try:
         scene = load_scene(spec.task)
         record["task"] = scene.name
+        record["reference_s"] = reference_time()
         result = plan_scene(scene, seed=spec.seed, time_limit=spec.time_limit)
         path = default_plan_path(scene, spec.seed, Path(spec.out_dir))
         plan = to_plan(scene, result, seed=spec.seed, plan_path=path)

@@ -39,6 +39,7 @@ FIELDS = {
     "seed": int,
     "solved": bool,
     "time_s": float,
+    "reference_s": float,
     "makes": int,
     "breaks": int,
     "nodes": int,
@@ -65,6 +66,7 @@ def well_formed(rec: dict[str, Any]) -> None:
         assert key in rec, f"record lacks {key!r}: {rec}"
         assert isinstance(rec[key], kind), f"{key} = {rec[key]!r} is not {kind.__name__}"
     assert rec["time_s"] >= 0 and rec["nodes"] >= 1 and rec["path_length"] >= 0
+    assert 0 < rec["reference_s"] < 10  # the fixed workload, about 0.05 s here
     assert rec["version"] == __version__
     assert rec["machine"] and rec["commit"]
 
@@ -569,3 +571,12 @@ def test_read_trials_ignores_a_torn_last_line(tmp_path: Path) -> None:
     path.write_text('{"seed": 0, "solved": true}\n{"seed": 1, "sol')
     assert read_trials(path) == [{"seed": 0, "solved": True}]
     assert read_trials(tmp_path / "none.jsonl") == []
+
+
+def test_the_reference_workload_is_fixed_and_timed() -> None:
+    """The reference workload is timed: a positive time that grows with the steps asked."""
+    from stratcli import reference
+
+    short = reference.reference_time(steps=50, repeats=1)
+    long = reference.reference_time(steps=800, repeats=1)
+    assert 0 < short < long
