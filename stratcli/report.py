@@ -283,6 +283,23 @@ def _rel(path: Path, root: Path) -> str:
     return path.relative_to(root).as_posix() if path.is_relative_to(root) else str(path)
 
 
+def reference_of(row: Row) -> float | None:
+    """Median reference workload time of a task's trials [s] (`reference_s`), or None
+    where no record carries one (benches before it was recorded)."""
+    refs = [float(v) for r in row.records if isinstance(v := r.get("reference_s"), float)]
+    return statistics.median(refs) if refs else None
+
+
+def _ratio(row: Row) -> str:
+    """Median over trials of time_s / reference_s, as 'N x'."""
+    q = [
+        float(r["time_s"]) / float(r["reference_s"])  # type: ignore[arg-type]
+        for r in row.records
+        if isinstance(r.get("time_s"), float) and isinstance(r.get("reference_s"), float)
+    ]
+    return f"{statistics.median(q):.3g}x" if q else "-"
+
+
 def _footnotes(rows: Sequence[Row], results_dir: Path) -> list[str]:
     notes = [
         f"Made by `{made_by(results_dir)}` from "
@@ -292,6 +309,19 @@ def _footnotes(rows: Sequence[Row], results_dir: Path) -> list[str]:
         "time (an unsolved trial counts with the time it ran, a failed one without a time is "
         "left out); makes / breaks: medians over solved trials.",
     ]
+    refs = [(r.task, reference_of(r)) for r in rows]
+    if any(ref is not None for _, ref in refs):
+        notes.append(
+            "Reference workload (`stratcli.reference`, timed in each trial's worker before "
+            "it plans; the machine's speed drifts, so compare median time / reference "
+            "across benches): "
+            + "; ".join(
+                f"{task} {format_time(ref)}, time / reference {_ratio(r)}"
+                for (task, ref), r in zip(refs, rows, strict=True)
+                if ref is not None
+            )
+            + "."
+        )
     ms = machines(rows)
     if len(ms) == 1:
         notes.append(f"Machine: {ms[0]}.")

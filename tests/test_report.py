@@ -34,6 +34,7 @@ from stratcli.report import (
     format_time,
     median_plan,
     plot_walk,
+    reference_of,
     table_csv,
     table_markdown,
     table_tex,
@@ -97,6 +98,22 @@ def test_table_rows_come_from_the_trials(results: Path) -> None:
     assert p.median_breaks == statistics.median(int(r["breaks"]) for r in records)
     assert p.machines == (records[0]["machine"],)
     assert p.paper is None and p.ratio is None
+
+
+def test_the_reference_workload_is_in_the_notes(results: Path) -> None:
+    """Each trial's reference time (the machine's speed at the time) is summarised under
+    the table: the median per task, and the median of time / reference; a task whose
+    records carry none (the failed one) is left out."""
+    rows = {r.task: r for r in build_table(results)}
+    records = read_trials(results / "point2d" / "trials.jsonl")
+    refs = [float(r["reference_s"]) for r in records]
+    assert reference_of(rows["point2d"]) == statistics.median(refs)
+    assert reference_of(rows["broken"]) is None
+    md = table_markdown(list(rows.values()), results)
+    (line,) = [x for x in md.splitlines() if "Reference workload" in x]
+    ratio = statistics.median(float(r["time_s"]) / float(r["reference_s"]) for r in records)
+    assert f"point2d {format_time(statistics.median(refs))}" in line
+    assert f"time / reference {ratio:.3g}x" in line and "broken" not in line
 
 
 def test_a_failed_trial_is_unsolved(results: Path) -> None:
