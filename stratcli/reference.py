@@ -1,11 +1,13 @@
 """A fixed reference workload that measures how fast this machine runs the planner's kind
 of work right now, so that benches run at different times can be compared.
 
-The machine's speed drifts: the same trees (same seeds, same node counts) planned 1.26 to
-1.41 times longer in one bench than in another an hour or a day apart. Every trial of
+The machine's speed drifts: the same trees (same seeds, same node counts) planned 1.13 to
+1.5 times longer in one bench than in another an hour or a day apart. Every trial of
 `strat bench` therefore times this workload in its own worker just before it plans, and
-records it (`reference_s`); a planning time divided by its trial's reference time is
-comparable across benches.
+records it (`reference_s`). A planning time over its trial's reference time is an index
+that compares benches better than the time alone, not an exact correction: the workload
+is small and brief, and a task whose distance queries touch much more memory (the LEAP
+hand's) can slow down more than it does.
 
 The workload is the planner's inner loop on a small fixed model, the same on every
 machine and for every task: place a configuration, evaluate the signed distances
