@@ -816,6 +816,7 @@ class StratifiedSpace:
         phi = self.proj.evaluate(q)
         goal_gap = 3.0 * self.contact_tol
         wps: list[Waypoint] = []
+        opened = False  # the pair's gap has been above contact_tol on the way
         for _ in range(20):
             g = self.geo.gradient(pair)[cols]
             rows = stack_rows(self.geo, rest, anchors, cols, self.offset)
@@ -855,19 +856,30 @@ class StratifiedSpace:
             mids = self._refine(q, pr.q, phi, rest, anchors, cols, release=pair)
             if mids is None:
                 return Segment(tuple(wps), "midpoint")
+            # each midpoint labelled by its own gap; a contact that touches again once it
+            # has opened is no break (a plan labelled it apart at 0.75 mm): end before it
+            step_wps = []
             for qm in mids:
-                held = (
-                    phi[pair] <= self.contact_tol
-                    and self.proj.evaluate(qm)[pair] <= self.contact_tol
-                )
+                gap = self.proj.evaluate(qm)[pair]
+                if opened and gap <= self.contact_tol:
+                    self.proj.evaluate(q)
+                    return Segment(tuple(wps), "midpoint")
+                held = gap <= self.contact_tol
+                opened = opened or not held
                 lab = tuple(sorted(set(rest) | ({pair} if held else set())))
                 anc = anchors + tuple(a for a in state.anchors if a.pair == pair and held)
-                wps.append(Waypoint(State(qm, lab, anc), "break"))
+                step_wps.append(Waypoint(State(qm, lab, anc), "break"))
+            phi_end = self.proj.evaluate(pr.q)
+            if opened and phi_end[pair] <= self.contact_tol:
+                self.proj.evaluate(q)
+                return Segment(tuple(wps), "midpoint")
+            wps.extend(step_wps)
             q = pr.q
-            phi = self.proj.evaluate(q)
+            phi = phi_end
             act = set(pr.active)
             if phi[pair] > self.contact_tol:
                 act.discard(pair)
+                opened = True
             else:
                 act.add(pair)
             anchors_now = tuple(a for a in pr.anchors if a.pair in act) + tuple(

@@ -30,7 +30,7 @@ from stratcli.check import check_plan  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 POINT2D = str(ROOT / "tasks" / "point2d.yaml")
-MEASURED = ("time_s",)  # the only fields two runs of one seed may differ in
+MEASURED = ("time_s", "reference_s")  # the only fields two runs of one seed may differ in
 
 
 @pytest.fixture(scope="module")
