@@ -89,9 +89,17 @@ def pair_spec(model: mujoco.MjModel, body1: str, body2: str, *, contact: bool = 
     )
 
 
-def projector(xml: str, pairs: list[tuple[str, str]], *, cutoff: float = 1.0) -> Projector:
+def projector(
+    xml: str,
+    pairs: list[tuple[str, str]],
+    *,
+    cutoff: float = 1.0,
+    apart: list[tuple[str, str]] | None = None,
+) -> Projector:
+    """A projector over `pairs` (contacts) and then `apart` (pairs that must stay apart)."""
     m = mujoco.MjModel.from_xml_string(xml)
     specs = [pair_spec(m, a, b) for a, b in pairs]
+    specs += [pair_spec(m, a, b, contact=False) for a, b in apart or []]
     geo = Geometry(m, specs, cutoff=cutoff)
     return Projector(
         geo,
@@ -323,17 +331,7 @@ def test_hold_apart_slides_the_landing_off_an_apart_pair(hold: bool) -> None:
     """Straight down onto the floor the robot would land inside the post (a projection
     through surfaces checks only its end). Refused without hold_apart; with it the post is
     held at two tolerances and the robot lands on the floor beside it."""
-    m = mujoco.MjModel.from_xml_string(POST_XML)
-    specs = [pair_spec(m, "robot", "floor"), pair_spec(m, "robot", "post", contact=False)]
-    proj = Projector(
-        Geometry(m, specs, cutoff=1.0),
-        specs,
-        contact_tol=1e-3,
-        offset=5e-4,
-        lower=np.full(m.nq, -np.inf),
-        upper=np.full(m.nq, np.inf),
-        winv=np.ones(m.nv),
-    )
+    proj = projector(POST_XML, [("robot", "floor")], apart=[("robot", "post")])
     q0 = np.array([0.0, 0.3])
     assert np.all(proj.evaluate(q0) > 0.1)
     pr = proj.project(q0, (0,), (), np.arange(2), through=True, hold_apart=hold)
