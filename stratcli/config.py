@@ -60,6 +60,13 @@ class PlannerConfig(BaseModel):
     contact_candidates: int = Field(
         6, gt=0, description="contact placements tried when touching the object anew"
     )
+    probe_push: bool = Field(
+        False,
+        description="a contact placement is kept only where one push step from it moves"
+        " the object, tried before the approach to it (which costs far more): pays where"
+        " approaches are long and pushes often cannot start (a hand's fingertips); where"
+        " approaches are cheap, those that end in no push still leave nodes near the object",
+    )
     object_focus: float = Field(
         0.7,
         ge=0,

@@ -379,6 +379,16 @@ class Planner:
                 pr = s.project(q, active, object_free=False, max_iter=20)
             ok = pr is not None and pr.converged and s.supported(pr.active)
             score = s.push_alignment(pr.q, pr.active, desired) if ok and pr is not None else -1.0
+            if score > 0.0 and cfg.probe_push and pr is not None:
+                # one push step from the placement itself, before the approach to it: on
+                # the cube an approach and a make cost several placements, and 4 of 10
+                # touches (4 seeds, 30 s) approached and made a contact whose push could
+                # not take its first step
+                probe = s.within(
+                    State(pr.q, pr.active, pr.anchors), target, max_steps=1, drive_object=True
+                )
+                if not probe.waypoints:
+                    score = 0.0
             for p in pick:
                 self.pair_tries[p] += 1
                 self.pair_hits[p] += score > 0.0  # placed where its cone admits the motion

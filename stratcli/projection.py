@@ -13,6 +13,11 @@ from stratcli.stratum import Anchor, Rows, licq_rank, stack_rows
 
 __all__ = ["Projection", "Projector"]
 
+# a pinned contact's gap may sink this many contact tolerances below zero, as far as a
+# held contact may anywhere (`advance`): with a floor of 0, a node whose fingertip had
+# settled 0.1 mm into the cube (within tolerance) could push no more, and every push from
+# it failed at its first step (cube: all 93 pushes that failed so, 2 seeds, 20 s)
+_PIN_FLOOR = -0.5
 _HOLD_TOLS = 2.0  # an apart pair held by hold_apart sits this many contact tolerances apart
 _HOLD_ITERS = 5  # Newton iterations a hold may take
 
@@ -269,7 +274,8 @@ class Projector:
             record: keep the iterates.
             phi0: phi at q0 if already evaluated (the geometry must be at q0).
             release: a pair being broken: it does not rejoin the set while it opens.
-            pin_gap: require every pinned pair's gap in [0, contact_tol] at the end.
+            pin_gap: require every pinned pair's gap in [_PIN_FLOOR * contact_tol,
+                contact_tol] at the end.
             through: the iterates are no path (a target or a contact candidate): they may
                 pass through surfaces; only the end must be free of penetration, and it is
                 labelled there.
@@ -330,8 +336,9 @@ class Projector:
             if residual < tol:
                 # a pinned contact holds its points together, not its gap: the bodies may
                 # still turn into each other about the pin, which no contact allows
+                # (beyond the tolerance every held contact has, `_PIN_FLOOR`)
                 for a in anchors if pin_gap else ():
-                    if not 0.0 <= phi[a.pair] <= self.contact_tol:
+                    if not _PIN_FLOOR * self.contact_tol <= phi[a.pair] <= self.contact_tol:
                         return self._fail(q, it, residual, A, anchors, "pin gap")
                 anchors = self.record_anchors(A, anchors)
                 return Projection(q, True, it, residual, tuple(sorted(A)), anchors, tuple(path))

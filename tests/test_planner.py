@@ -15,7 +15,7 @@ from stratcli.check import check_plan
 from stratcli.planner import Planner, walk_counts
 from stratcli.scene import load_scene
 from stratcli.solve import plan_scene, plan_task
-from stratcli.space import StratifiedSpace
+from stratcli.space import StratifiedSpace, Waypoint
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
 SEEDS = range(10)
@@ -203,3 +203,33 @@ def test_a_robot_step_is_longer_only_where_the_lever_bound_leaves_room(stride: f
     dq[cols] = length * toward
     end = space.geo.integrate(mid, dq)
     assert space.gaps(end)[space.robot_pair].min() >= 5.0 * space.contact_tol - 1e-9
+
+
+@pytest.mark.parametrize("probe", [False, True])
+def test_a_touch_whose_push_cannot_start_is_not_approached(probe: bool) -> None:
+    """planner.probe_push: the block lies 1.5 mm from the obstacle's face and the motion
+    asked of it goes straight into the obstacle. Without the probe the pusher still goes to
+    a contact whose cone admits that motion, and the push then fails; with it no such
+    placement is kept, so nothing is approached and the tree does not grow."""
+    scene = load_scene(TASKS / "planar_push.yaml")
+    scene = dataclasses.replace(
+        scene, planner=scene.planner.model_copy(update={"probe_push": probe})
+    )
+    space = StratifiedSpace(scene)
+    m = space.model
+    q = space.start_q.copy()
+    q[m.joint("block_x").qposadr[0]] = 0.18 - 0.05 - 0.0015  # obstacle face at x = 0.18
+    q[m.joint("block_y").qposadr[0]] = -0.06
+    target = q.copy()
+    target[m.joint("block_x").qposadr[0]] += 0.1
+    approaches = 0
+    for seed in range(4):
+        planner = Planner(space, seed=seed)
+        planner._add(-1, (Waypoint(space.state_at(q), "start"),))
+        planner._touch_and_push(0, target)
+        approaches += sum(n for k, n in planner.stats.moves.items() if k.startswith("approach"))
+        for st in planner.states:  # the block never moved
+            np.testing.assert_array_equal(space.with_object_of(q, st.q), q)
+        if probe:
+            assert len(planner.states) == 1
+    assert (approaches == 0) if probe else (approaches > 0)

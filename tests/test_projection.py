@@ -435,6 +435,39 @@ def test_record_anchors_only_for_sticking_active_pairs(point2d: StratifiedSpace)
     assert proj.record_anchors(set(), (a,)) == ()
 
 
+@pytest.mark.parametrize(("depth", "held"), [(-5e-4, True), (1e-4, True), (8e-4, False)])
+def test_a_pinned_contact_may_sink_as_far_as_any_held_contact(
+    point2d: StratifiedSpace, depth: float, held: bool
+) -> None:
+    """A pin holds its points together, not its gap; the gap must stay in
+    [-contact_tol / 2, contact_tol], the band every held contact keeps (a fingertip that
+    settled 0.1 mm into the cube could push no more when the floor was 0)."""
+    from dataclasses import replace
+
+    scene = point2d.scene
+    floor, wall = scene.pairs
+    pairs = [replace(floor, stick=True), wall]
+    geo = Geometry(scene.model, pairs, cutoff=scene.planner.cutoff)
+    proj = Projector(
+        geo,
+        pairs,
+        contact_tol=1e-3,
+        offset=5e-4,
+        lower=point2d.lower,
+        upper=point2d.upper,
+        winv=np.ones(2),
+    )
+    q = np.array([0.5, 0.05 - depth])  # the sphere's lowest point `depth` below the floor
+    proj.evaluate(q)
+    assert geo.phi[0] == pytest.approx(-depth, abs=1e-9)
+    point = np.array([0.5, -depth, 0.0])  # pinned where the sphere's lowest point is
+    pin = Anchor(0, geo.to_local(int(geo.body1[0]), point), geo.to_local(int(geo.body2[0]), point))
+    pr = proj.project(q, (0,), (pin,), np.arange(2))
+    assert pr.converged is held
+    if not held:
+        assert pr.reason == "pin gap"
+
+
 # ---------------------------------------------------------- consequences of geometry bugs
 def test_projection_from_beyond_the_cutoff(point2d: StratifiedSpace) -> None:
     fresh = StratifiedSpace(point2d.scene)
