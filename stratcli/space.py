@@ -865,12 +865,19 @@ class StratifiedSpace:
                     self.proj.evaluate(q)
                     return Segment(tuple(wps), "midpoint")
                 held = gap <= self.contact_tol
+                if held and pin is not None and self._pin_apart(pin):
+                    # still touching but its points already apart: no label fits (a
+                    # fingertip sunk below the surface, lifting along the normal)
+                    self.proj.evaluate(q)
+                    return Segment(tuple(wps), "midpoint")
                 opened = opened or not held
                 lab = tuple(sorted(set(rest) | ({pair} if held else set())))
                 anc = anchors + tuple(a for a in state.anchors if a.pair == pair and held)
                 step_wps.append(Waypoint(State(qm, lab, anc), "break"))
             phi_end = self.proj.evaluate(pr.q)
-            if opened and phi_end[pair] <= self.contact_tol:
+            if phi_end[pair] <= self.contact_tol and (
+                opened or (pin is not None and self._pin_apart(pin))
+            ):
                 self.proj.evaluate(q)
                 return Segment(tuple(wps), "midpoint")
             wps.extend(step_wps)
@@ -889,6 +896,12 @@ class StratifiedSpace:
             if pair not in act and phi[pair] >= goal_gap:
                 return Segment(tuple(wps), "broken")
         return Segment(tuple(wps), "stuck")
+
+    def _pin_apart(self, anchor: Anchor) -> bool:
+        """Whether a sticking anchor's recorded points are more than contact_tol apart at
+        the geometry's current state (`strat check` refuses such a contact labelled held)."""
+        h, _J = pin_rows(self.geo, anchor, self.robot_cols)
+        return float(np.sqrt(h @ h)) > 0.99 * self.contact_tol
 
     def _slip_rows(self, pair: int, anchor: Anchor, cols: np.ndarray) -> np.ndarray:
         """(<= 2, len(cols)): the velocity of a sticking pair's recorded points apart from

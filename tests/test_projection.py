@@ -17,7 +17,7 @@ from stratcli.distance import Geometry
 from stratcli.projection import Projector
 from stratcli.scene import PairSpec, load_scene
 from stratcli.space import StratifiedSpace
-from stratcli.stratum import Anchor
+from stratcli.stratum import Anchor, State
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
 LAND = 1e-6  # |phi - offset| after a converged projection [m]
@@ -466,6 +466,43 @@ def test_a_pinned_contact_may_sink_as_far_as_any_held_contact(
     assert pr.converged is held
     if not held:
         assert pr.reason == "pin gap"
+
+
+@pytest.mark.parametrize("depth", [5e-4, -5e-4])
+def test_a_break_never_labels_a_sticking_contact_held_with_its_points_apart(
+    point2d: StratifiedSpace, monkeypatch: pytest.MonkeyPatch, depth: float
+) -> None:
+    """A fingertip pinned `depth` below the surface lifts along the normal: its points part
+    as fast as its gap opens, so at a gap still within tolerance they may be more than
+    contact_tol apart, which no label fits (`strat check` refuses it held, and refuses it
+    apart while it touches). The break ends before such a midpoint. Here the midpoint is
+    forced 1.3 mm up (gap 0.8 mm from 0.5 mm below, 1.8 mm from 0.5 mm above)."""
+    from dataclasses import replace
+
+    scene = point2d.scene
+    floor, wall = scene.pairs
+    space = StratifiedSpace(replace(scene, pairs=(replace(floor, stick=True), wall)))
+    q = np.array([0.5, 0.05 - depth])
+    space.proj.evaluate(q)
+    geo = space.geo
+    point = np.array([0.5, -depth, 0.0])
+    pin = Anchor(0, geo.to_local(int(geo.body1[0]), point), geo.to_local(int(geo.body2[0]), point))
+    lift = np.array([0.0, 0.0013])
+    monkeypatch.setattr(space, "_refine", lambda q0, *a, **k: [q0 + lift])
+    seg = space.break_contact(State(q, (0,), (pin,)), 0)
+    tol = space.contact_tol
+    for wp in seg.waypoints:
+        space.proj.evaluate(wp.state.q)
+        a = wp.state.anchor_of(0)
+        if a is not None:
+            apart = geo.to_world(int(geo.body1[0]), a.local1) - geo.to_world(
+                int(geo.body2[0]), a.local2
+            )
+            assert np.linalg.norm(apart) <= tol
+    if depth > 0:
+        assert seg.end == "midpoint" and not seg.waypoints
+    else:
+        assert seg.end == "broken"  # from above the midpoint is apart: labelled so
 
 
 # ---------------------------------------------------------- consequences of geometry bugs
