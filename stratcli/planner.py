@@ -381,9 +381,9 @@ class Planner:
             score = s.push_alignment(pr.q, pr.active, desired) if ok and pr is not None else -1.0
             if score > 0.0 and cfg.probe_push and pr is not None:
                 # one push step from the placement itself, before the approach to it: on
-                # the cube an approach and a make cost several placements, and 4 of 10
-                # touches (4 seeds, 30 s) approached and made a contact whose push could
-                # not take its first step
+                # the cube an approach and a make cost several placements, and 308 of 963
+                # touches (4 seeds, 30 s; 7 of 10 that approached) approached and made a
+                # contact whose push could not take its first step
                 probe = s.within(
                     State(pr.q, pr.active, pr.anchors), target, max_steps=1, drive_object=True
                 )

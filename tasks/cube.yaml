@@ -103,8 +103,8 @@ planner:
   # median goal distance 5.8, against 0 solved and 5.6 with the default
   guide_spacing: 0.01
   # a placement is kept only where one push step from it turns the cube, tried before the
-  # approach: 4 of 10 touches had approached and made a contact whose push could not
-  # start. Measured (48 seeds, 30 s, each seed planned with and without back to back):
+  # approach: 308 of 963 touches (4 seeds, 30 s) had approached and made a contact whose
+  # push could not start. Measured (48 seeds, 30 s, each seed planned with and without back to back):
   # 47/48, median 8.8 s, against 43/48, 10.2 s (the T-block is worse with it: not default)
   probe_push: true
 seed: 0
