@@ -29,6 +29,11 @@ __all__ = ["Status", "PlanStats", "PlanResult", "Planner", "walk_counts"]
 
 _LEAF_FAILS = 4  # object growths from one pose that moved nothing before it is passed over
 _PUSH_FAILS = 2  # pushes from one node that moved nothing before it pushes no more
+# a touch gives up where the node its approach starts from holds a sticking contact
+# sunk below this many contact tolerances (the floor is half of one): on the cube 506 of
+# 1343 touches (seeds 0-3, 30 s) approached and made a contact whose push then failed at
+# once, a held fingertip at that floor
+_SUNK_GAP = -0.4
 _GUIDE_STALL = 30  # growths toward the guide without progress before it is planned anew
 
 
@@ -412,6 +417,12 @@ class Planner:
         ] or [i]
         j = self._nearest(q_contact, free)
         start = self.states[j]
+        if start.anchors:
+            # a held fingertip sunk to near the floor of its tolerance stops the push at its
+            # first step, after the approach and the make have been paid for: give up here
+            phi = s.gaps(start.q)
+            if any(phi[a.pair] < _SUNK_GAP * s.contact_tol for a in start.anchors):
+                return
         new_pairs = tuple(p for p in contact_set if p not in start.active)
         if not new_pairs:
             # the node already holds the contact, sliding: slide to the place (object still)
