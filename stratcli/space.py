@@ -900,7 +900,9 @@ class StratifiedSpace:
     def _pin_apart(self, anchor: Anchor) -> bool:
         """Whether a sticking anchor's recorded points are more than contact_tol apart at
         the geometry's current state (`strat check` refuses such a contact labelled held)."""
-        h, _J = pin_rows(self.geo, anchor, self.robot_cols)
+        geo = self.geo
+        b1, b2 = int(geo.body1[anchor.pair]), int(geo.body2[anchor.pair])
+        h = geo.to_world(b1, anchor.local1) - geo.to_world(b2, anchor.local2)
         return float(np.sqrt(h @ h)) > 0.99 * self.contact_tol
 
     def _slip_rows(self, pair: int, anchor: Anchor, cols: np.ndarray) -> np.ndarray:

@@ -399,11 +399,12 @@ def test_advance_does_not_jump_over_an_apart_pair(push: StratifiedSpace) -> None
 
 
 # ---------------------------------------------------------------- anchors and the label
-def test_record_anchors_only_for_sticking_active_pairs(point2d: StratifiedSpace) -> None:
-    scene = point2d.scene
-    floor, wall = scene.pairs
+def sticking_floor(point2d: StratifiedSpace) -> tuple[Geometry, Projector]:
+    """point2d's geometry and a projector over it with the floor contact sticking."""
     from dataclasses import replace
 
+    scene = point2d.scene
+    floor, wall = scene.pairs
     pairs = [replace(floor, stick=True), wall]
     geo = Geometry(scene.model, pairs, cutoff=scene.planner.cutoff)
     proj = Projector(
@@ -415,6 +416,16 @@ def test_record_anchors_only_for_sticking_active_pairs(point2d: StratifiedSpace)
         upper=point2d.upper,
         winv=np.ones(2),
     )
+    return geo, proj
+
+
+def pin_at(geo: Geometry, point: np.ndarray) -> Anchor:
+    """An anchor of pair 0 whose recorded points are both at the world point `point`."""
+    return Anchor(0, geo.to_local(int(geo.body1[0]), point), geo.to_local(int(geo.body2[0]), point))
+
+
+def test_record_anchors_only_for_sticking_active_pairs(point2d: StratifiedSpace) -> None:
+    geo, proj = sticking_floor(point2d)
     q = np.array([0.9495, 0.0505])
     pr = proj.project(q, (0, 1), (), np.arange(2))
     assert pr.converged and pr.active == (0, 1)
@@ -442,26 +453,12 @@ def test_a_pinned_contact_may_sink_as_far_as_any_held_contact(
     """A pin holds its points together, not its gap; the gap must stay in
     [-contact_tol / 2, contact_tol], the band every held contact keeps (a fingertip that
     settled 0.1 mm into the cube could push no more when the floor was 0)."""
-    from dataclasses import replace
-
-    scene = point2d.scene
-    floor, wall = scene.pairs
-    pairs = [replace(floor, stick=True), wall]
-    geo = Geometry(scene.model, pairs, cutoff=scene.planner.cutoff)
-    proj = Projector(
-        geo,
-        pairs,
-        contact_tol=1e-3,
-        offset=5e-4,
-        lower=point2d.lower,
-        upper=point2d.upper,
-        winv=np.ones(2),
-    )
+    geo, proj = sticking_floor(point2d)
     q = np.array([0.5, 0.05 - depth])  # the sphere's lowest point `depth` below the floor
     proj.evaluate(q)
     assert geo.phi[0] == pytest.approx(-depth, abs=1e-9)
     point = np.array([0.5, -depth, 0.0])  # pinned where the sphere's lowest point is
-    pin = Anchor(0, geo.to_local(int(geo.body1[0]), point), geo.to_local(int(geo.body2[0]), point))
+    pin = pin_at(geo, point)
     pr = proj.project(q, (0,), (pin,), np.arange(2))
     assert pr.converged is held
     if not held:
@@ -486,7 +483,7 @@ def test_a_break_never_labels_a_sticking_contact_held_with_its_points_apart(
     space.proj.evaluate(q)
     geo = space.geo
     point = np.array([0.5, -depth, 0.0])
-    pin = Anchor(0, geo.to_local(int(geo.body1[0]), point), geo.to_local(int(geo.body2[0]), point))
+    pin = pin_at(geo, point)
     lift = np.array([0.0, 0.0013])
     monkeypatch.setattr(space, "_refine", lambda q0, *a, **k: [q0 + lift])
     seg = space.break_contact(State(q, (0,), (pin,)), 0)
