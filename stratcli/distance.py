@@ -218,6 +218,19 @@ class Geometry:
         self._phi_valid = True
         return self.phi
 
+    def min_gap(self, qpos: np.ndarray) -> float:
+        """Smallest signed distance over every geom pair at `qpos` [m], capped at the
+        cut-off: one query per geom pair and no bounds, for a geometry of a few geom pairs
+        (the object against the obstacles), where the bounds of `evaluate` cost more than
+        they skip. Places `qpos` (`set_qpos`) but leaves `evaluate`'s results alone."""
+        self.set_qpos(qpos)
+        m, d, cut = self.model, self.data, self.cutoff
+        dist = mujoco.mj_geomDistance
+        return min(
+            (dist(m, d, a, b, cut, None) for a, b in zip(self._g1_list, self._g2_list, strict=True)),
+            default=cut,
+        )
+
     # --------------------------------------------------------------- geometry
     def argmin(self, i: int) -> int:
         """Index of the geom pair that realises pair i's distance."""

@@ -686,11 +686,10 @@ class StratifiedSpace:
     def object_clearance(self, q: np.ndarray) -> float:
         """Smallest gap [m] between the object at q's pose and what never moves (the
         obstacles it must stay apart from); inf where there is nothing of the kind. Gaps
-        beyond twice `guide_clearance` read as a lower bound."""
+        beyond twice `guide_clearance` (and 1 cm) read as that cut-off."""
         if self._fixed_geo is None:
             return math.inf
-        self._fixed_geo.set_qpos(q)
-        return float(np.min(self._fixed_geo.evaluate()))
+        return float(self._fixed_geo.min_gap(q))
 
     def random_object_pose(self, rng: np.random.Generator, base: np.ndarray) -> np.ndarray:
         """base with only its object coordinates drawn uniformly within their limits."""

@@ -523,3 +523,21 @@ def test_witness_beyond_the_cutoff_is_the_nearest_geom_pair(clusters: mujoco.MjM
     p1, p2, _n = geo.witness(0)
     assert np.linalg.norm(p2 - p1) == pytest.approx(true, rel=1e-9)
     assert geo.phi[0] == pytest.approx(true, rel=1e-9)
+
+
+def test_min_gap_is_the_smallest_distance_capped_at_the_cutoff(clusters: mujoco.MjModel) -> None:
+    """`min_gap` (the guide's clearance) queries every geom pair without bounds: the
+    smallest true distance where it is below the cut-off, the cut-off itself above."""
+    m = clusters
+    pairs = _cluster_pairs(m)[:1]  # the two hands (against the plate they are always near)
+    geo = Geometry(m, pairs, cutoff=0.02)
+    ref = Geometry(m, pairs, cutoff=100.0)
+    rng = np.random.default_rng(11)
+    below = 0
+    for _ in range(200):
+        q = rng.uniform([-0.3, -0.3, -3.0, -0.4, -3.0], [0.3, 0.3, 3.0, 0.3, 3.0])
+        true = float(np.min(phi_at(ref, q)))
+        gap = geo.min_gap(q)
+        assert gap == pytest.approx(min(true, 0.02), abs=1e-12)
+        below += true < 0.02
+    assert 10 < below < 190  # both sides of the cut-off were seen
