@@ -226,10 +226,8 @@ class Geometry:
         self.set_qpos(qpos)
         m, d, cut = self.model, self.data, self.cutoff
         dist = mujoco.mj_geomDistance
-        return min(
-            (dist(m, d, a, b, cut, None) for a, b in zip(self._g1_list, self._g2_list, strict=True)),
-            default=cut,
-        )
+        pairs = zip(self._g1_list, self._g2_list, strict=True)
+        return min((dist(m, d, a, b, cut, None) for a, b in pairs), default=cut)
 
     # --------------------------------------------------------------- geometry
     def argmin(self, i: int) -> int:
