@@ -138,6 +138,7 @@ def run_trial(spec: TrialSpec) -> dict[str, object]:
             n=int(scene.model.nv - len(scene.locked_dofs)),
             pairs=len(scene.pairs),
             faults=result.stats.faults,  # rejected projections by reason (not in the plan)
+            restarts=result.stats.restarts,  # trees discarded (`restart_nodes`)
         )
     except StratError as exc:
         record.update(solved=False, status="failed", time_s=None, reason=str(exc))

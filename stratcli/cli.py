@@ -88,7 +88,7 @@ def plan(
     t = Table(show_header=False, box=None)
     t.add_row("planning time", f"{st.planning_time_s * 1e3:.0f} ms")
     t.add_row("makes / breaks", f"{st.makes} / {st.breaks}")
-    t.add_row("nodes", str(st.nodes))
+    t.add_row("nodes", str(st.nodes) + (f" (after {st.restarts} restarts)" if st.restarts else ""))
     t.add_row("path length", f"{st.path_length:.3f}")
     t.add_row("waypoints", str(len(p.waypoints)))
     kinds = ", ".join(f"{k} {v}" for k, v in st.faults.items())

@@ -20,6 +20,14 @@ class PlannerConfig(BaseModel):
     )
     time_limit: float = Field(10.0, gt=0, description="planning wall-time limit [s]")
     max_nodes: int = Field(20000, gt=0, description="node limit of the tree")
+    restart_nodes: int = Field(
+        0,
+        ge=0,
+        description="a tree that has grown this many nodes without reaching the goal is"
+        " discarded and the search starts again from the start, its random stream going on"
+        " (a seed caught in a region it cannot leave gets a fresh chance, where the time to"
+        " solve has a long tail); 0: never",
+    )
     goal_bias: float = Field(0.3, ge=0, le=1, description="probability that a target is the goal")
     reach: float = Field(
         0.05, gt=0, description="a contact whose gap is below this may be made directly [m]"

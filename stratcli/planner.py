@@ -29,9 +29,9 @@ __all__ = ["Status", "PlanStats", "PlanResult", "Planner", "walk_counts"]
 
 _LEAF_FAILS = 4  # object growths from one pose that moved nothing before it is passed over
 _PUSH_FAILS = 2  # pushes from one node that moved nothing before it pushes no more
-# a touch gives up where the node its approach starts from holds a sticking contact
-# sunk below this many contact tolerances (the floor is half of one): on the cube 506 of
-# 1343 touches (seeds 0-3, 30 s) approached and made a contact whose push then failed at
+# a touch never starts its approach from a node holding a sticking contact sunk below
+# this many contact tolerances (the floor is half of one): on the cube 506 of 1343
+# touches (seeds 0-3, 30 s) approached and made a contact whose push then failed at
 # once, a held fingertip at that floor
 _SUNK_GAP = -0.4
 _GUIDE_STALL = 30  # growths toward the guide without progress before it is planned anew
@@ -68,6 +68,7 @@ class PlanStats:
     faults: dict[str, int] = field(default_factory=dict)  # rejected projections by reason
     goal_distance: float = 0.0
     moves: dict[str, int] = field(default_factory=dict)  # segments tried, by move and end
+    restarts: int = 0  # trees discarded for a fresh one (`restart_nodes`)
 
 
 @dataclass(frozen=True)
@@ -108,13 +109,7 @@ class Planner:
         self.space = space
         self.cfg = space.cfg
         self.rng = np.random.default_rng(seed)
-        cap = self.cfg.max_nodes + 64
-        self.Q = np.zeros((cap, space.nq))  # node configurations, preallocated
-        self.states: list[State] = []
-        self.parent: list[int] = []
-        self.segment: list[tuple[Waypoint, ...]] = []  # waypoints from parent to node
-        self.leaf: dict[bytes, list[int]] = {}  # object pose -> nodes holding it
-        self.goal_dist: list[float] = []
+        self._new_tree()
         w = np.zeros(space.nv)
         w[space.all_cols] = space.weights[space.all_cols]
         self.w = w
@@ -122,8 +117,19 @@ class Planner:
         npairs = len(space.pairs)
         self.pair_tries = np.zeros(npairs)  # contact candidates tried per pair
         self.pair_hits = np.zeros(npairs)  # ... and placed (projection converged)
-        self._solved_node = -1
         self.placed: list[tuple[int, np.ndarray]] = []  # (pair, q) of contacts placed
+
+    def _new_tree(self) -> None:
+        """An empty tree (what a restart discards; the pair statistics and the postures
+        that placed contacts are kept: they describe the robot and the object)."""
+        cap = self.cfg.max_nodes + 64
+        self.Q = np.zeros((cap, self.space.nq))  # node configurations, preallocated
+        self.states: list[State] = []
+        self.parent: list[int] = []
+        self.segment: list[tuple[Waypoint, ...]] = []  # waypoints from parent to node
+        self.leaf: dict[bytes, list[int]] = {}  # object pose -> nodes holding it
+        self.goal_dist: list[float] = []
+        self._solved_node = -1
         self.node_fails = np.zeros(cap, dtype=np.intp)  # object growths from here that failed
         self.push_fails = np.zeros(cap, dtype=np.intp)  # pushes from this node that moved nothing
         self.guide: ObjectGuide | None = None  # the object's path alone, planned in solve
@@ -326,6 +332,15 @@ class Planner:
         self._record("make", seg)
         return self._add_segment(i, seg) if seg.waypoints else -1
 
+    def _sunk(self, k: int) -> bool:
+        """Whether node k holds a sticking contact sunk below `_SUNK_GAP` contact tolerances."""
+        st = self.states[k]
+        if not st.anchors:
+            return False
+        s = self.space
+        phi = s.gaps(st.q)
+        return any(phi[a.pair] < _SUNK_GAP * s.contact_tol for a in st.anchors)
+
     def _pick_pairs(self, pool: list[int], k: int) -> list[int]:
         """k distinct support pairs, each drawn by how often its contacts could be placed.
 
@@ -354,6 +369,20 @@ class Planner:
             j for j in s.support_pairs.tolist() if j not in node.active and s.moved_by(j, cols)
         ]
         if not free_support:
+            return
+        # the approach starts from a node of this object pose; a node pinned to the object
+        # (supported, sticking) cannot slide toward the contact, and one holding a sticking
+        # contact sunk near the floor of its tolerance (`_SUNK_GAP`) stops the push at its
+        # first step, after the approach and the make have been paid for. Both are left
+        # out before any placement is tried: where the nearest node to the placement was
+        # such a node and the touch gave up only then, cube seed 1 (30 s) had placed 418
+        # contacts whose one push step moved the cube, at 9 ms each, for nothing
+        leaf = self.leaf.get(self._object_key(node.q), [i])
+        free = [
+            k for k in leaf if not (s.supported(self.states[k].active) and self.states[k].anchors)
+        ] or [i]
+        free = [k for k in free if not self._sunk(k)]
+        if not free:
             return
         best: tuple[float, np.ndarray, tuple[int, ...]] | None = None
         for c in range(cfg.contact_candidates):
@@ -410,19 +439,8 @@ class Planner:
         _score, q_contact, contact_set = best
         # approach from the node of this object pose nearest the contact configuration,
         # object held still; touching it elsewhere first, slide on toward the contact
-        leaf = self.leaf.get(self._object_key(node.q), [i])
-        # a node pinned to the object (supported, sticking) cannot slide toward the contact
-        free = [
-            k for k in leaf if not (s.supported(self.states[k].active) and self.states[k].anchors)
-        ] or [i]
         j = self._nearest(q_contact, free)
         start = self.states[j]
-        if start.anchors:
-            # a held fingertip sunk to near the floor of its tolerance stops the push at its
-            # first step, after the approach and the make have been paid for: give up here
-            phi = s.gaps(start.q)
-            if any(phi[a.pair] < _SUNK_GAP * s.contact_tol for a in start.anchors):
-                return
         new_pairs = tuple(p for p in contact_set if p not in start.active)
         if not new_pairs:
             # the node already holds the contact, sliding: slide to the place (object still)
@@ -473,15 +491,21 @@ class Planner:
         max_nodes = self.cfg.max_nodes if max_nodes is None else min(max_nodes, self.cfg.max_nodes)
         t0 = time.perf_counter()
         cfg = self.cfg
-        if cfg.guide and len(s.object_cols) and s.goal.moves_object:
-            self._plan_guide(s.start_q)
-        start = s.state_at(s.start_q)
-        self._add(-1, (Waypoint(start, "start"),))
+        self._start_tree()
+        best: tuple[float, tuple[Waypoint, ...]] | None = None  # closest of discarded trees
         status = Status.SOLVED
         while self._solved_node < 0:
             if time.perf_counter() - t0 > time_limit:
                 status = Status.TIME_LIMIT
                 break
+            if cfg.restart_nodes and len(self.states) >= cfg.restart_nodes:
+                k = int(np.argmin(self.goal_dist))
+                if best is None or self.goal_dist[k] < best[0]:
+                    best = (self.goal_dist[k], self._path_to(k))
+                self._new_tree()
+                self._start_tree()
+                self.stats.restarts += 1
+                continue
             if len(self.states) >= max_nodes:
                 status = Status.NODE_LIMIT
                 break
@@ -498,6 +522,9 @@ class Planner:
         elapsed = time.perf_counter() - t0
         end = self._solved_node if self._solved_node >= 0 else int(np.argmin(self.goal_dist))
         path = self._path_to(end)
+        goal_distance = float(self.goal_dist[end])
+        if status is not Status.SOLVED and best is not None and best[0] < goal_distance:
+            goal_distance, path = best  # an earlier tree came closer
         st = self.stats
         st.planning_time_s = elapsed
         st.nodes = len(self.states)
@@ -508,8 +535,15 @@ class Planner:
         )
         st.rejected_projections = s.proj.rejected
         st.faults = dict(sorted(s.proj.faults.items()))
-        st.goal_distance = 0.0 if status is Status.SOLVED else float(self.goal_dist[end])
+        st.goal_distance = 0.0 if status is Status.SOLVED else goal_distance
         return PlanResult(status, path, st)
+
+    def _start_tree(self) -> None:
+        """Root the (empty) tree at the start, after planning the guide from there."""
+        s = self.space
+        if self.cfg.guide and len(s.object_cols) and s.goal.moves_object:
+            self._plan_guide(s.start_q)
+        self._add(-1, (Waypoint(s.state_at(s.start_q), "start"),))
 
     def _plan_guide(self, start: np.ndarray) -> None:
         """Plan the object's path alone from start's object pose to the goal's; the guide

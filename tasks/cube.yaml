@@ -107,4 +107,10 @@ planner:
   # push could not start. Measured (48 seeds, 30 s, each seed planned with and without back to back):
   # 47/48, median 8.8 s, against 43/48, 10.2 s (the T-block is worse with it: not default)
   probe_push: true
+  # a tree that has grown 1200 nodes unsolved starts afresh: the cube's time to solve has
+  # a long tail (a seed caught where no grasp turns the cube on: seed 1 sat at one pose
+  # from 5 s to 112 s). In a 48-seed run (30 s each) 37 seeds solved within 1200 nodes;
+  # the six unsolved at 30 s all solved within 60 s with restarts (14-39 s, one or two
+  # each); without restarts five of the six did
+  restart_nodes: 1200
 seed: 0

@@ -233,3 +233,52 @@ def test_a_touch_whose_push_cannot_start_is_not_approached(probe: bool) -> None:
         if probe:
             assert len(planner.states) == 1
     assert (approaches == 0) if probe else (approaches > 0)
+
+
+def _restarting(restart_nodes: int) -> StratifiedSpace:
+    scene = load_scene(TASKS / "planar_push.yaml")
+    cfg = scene.planner.model_copy(update={"restart_nodes": restart_nodes})
+    return StratifiedSpace(dataclasses.replace(scene, planner=cfg))
+
+
+def test_a_tree_that_outgrows_restart_nodes_is_started_afresh() -> None:
+    """planner.restart_nodes: planar_push needs 63-129 nodes (seeds 0-5); with a limit of
+    50 a tree is discarded at 50 and the search starts again from the start, the random
+    stream going on, so the run is still reproducible and ends in a fresh tree."""
+    space = _restarting(50)
+    runs = [Planner(space, seed=4).solve(time_limit=60.0) for _ in range(2)]
+    r = runs[0]
+    assert r.solved and r.stats.restarts >= 1
+    assert r.stats.nodes < 50 + 30  # the last tree (one segment may add several nodes)
+    np.testing.assert_array_equal(r.path[0].state.q, space.start_q)
+    assert space.goal.reached(r.path[-1].state.q, r.path[-1].state.active)
+    assert [w.state.q.tobytes() for w in r.path] == [w.state.q.tobytes() for w in runs[1].path]
+    assert Planner(_restarting(0), seed=4).solve(time_limit=60.0).stats.restarts == 0
+
+
+def test_an_unsolved_run_returns_the_closest_path_of_every_tree(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """With restarts every 20 nodes, the run's time runs out just after the second
+    restart (a clock that jumps then), when the last tree holds only its root: the path
+    returned is that to the node nearest the goal over every tree, not the root alone."""
+    import stratcli.planner as planner_mod
+
+    space = _restarting(20)
+    planner = Planner(space, seed=0)
+    clock = {"now": 0.0, "trees": 0}
+    new_tree = planner._new_tree
+
+    def counted() -> None:
+        clock["trees"] += 1
+        if clock["trees"] >= 2:  # the second restart
+            clock["now"] = 1e9
+        new_tree()
+
+    monkeypatch.setattr(planner, "_new_tree", counted)
+    monkeypatch.setattr(planner_mod.time, "perf_counter", lambda: clock["now"])
+    r = planner.solve(time_limit=10.0)
+    assert not r.solved and r.stats.restarts == 2 and r.stats.nodes == 1
+    end = r.path[-1].state
+    assert r.stats.goal_distance == pytest.approx(space.goal.distance(end.q, end.active))
+    assert len(r.path) > 1 and r.stats.goal_distance < space.goal.distance(space.start_q)
