@@ -595,8 +595,12 @@ class StratifiedSpace:
             # how many sample spacings beyond the nearest sampled position of the point:
             # the pins that failed on the cube were a median of 2 out, those that
             # converged 1.2
-            diff = P[:, None] - reach.points(robot_point)
-            out = np.sqrt(np.min(np.einsum("pkj,pkj->pk", diff, diff), axis=1)) / reach.spacing
+            # squared distances by |p|^2 + |r|^2 - 2 p.r: one matrix product, not a
+            # (points, samples, 3) array (that took half of this function's time)
+            R = reach.points(robot_point)
+            d2 = np.min(np.einsum("kj,kj->k", R, R)[None, :] - 2.0 * (P @ R.T), axis=1)
+            d2 += np.einsum("pj,pj->p", P, P)
+            out = np.sqrt(np.maximum(d2, 0.0)) / reach.spacing
             within = np.exp(-2.0 * np.maximum(out - 1.0, 0.0) ** 2)
             if not np.any((within > 0.01) & (w > 0)):
                 return None  # no point that pushes is within the body's reach
