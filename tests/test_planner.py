@@ -282,3 +282,33 @@ def test_an_unsolved_run_returns_the_closest_path_of_every_tree(
     end = r.path[-1].state
     assert r.stats.goal_distance == pytest.approx(space.goal.distance(end.q, end.active))
     assert len(r.path) > 1 and r.stats.goal_distance < space.goal.distance(space.start_q)
+
+
+@pytest.mark.parametrize("sunk", [False, True])
+def test_a_touch_whose_every_start_is_sunk_places_nothing(
+    sunk: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A node holding a sticking contact sunk below `_SUNK_GAP` is no start for an
+    approach, and a touch with no start left gives up before it tries a single contact
+    candidate (a placement costs several projections; on the cube many were placed for
+    nothing): no pair is even drawn."""
+    space = StratifiedSpace(load_scene(TASKS / "planar_push.yaml"))
+    m = space.model
+    q = space.start_q.copy()
+    target = q.copy()
+    target[m.joint("block_x").qposadr[0]] += 0.1
+    drawn = 0
+    for seed in range(3):
+        planner = Planner(space, seed=seed)
+        pick = planner._pick_pairs
+
+        def counted(pool: list[int], k: int, pick=pick) -> list[int]:  # type: ignore[no-untyped-def]
+            nonlocal drawn
+            drawn += 1
+            return pick(pool, k)
+
+        monkeypatch.setattr(planner, "_pick_pairs", counted)
+        monkeypatch.setattr(planner, "_sunk", lambda k: sunk)
+        planner._add(-1, (Waypoint(space.state_at(q), "start"),))
+        planner._touch_and_push(0, target)
+    assert (drawn == 0) if sunk else (drawn > 0)
