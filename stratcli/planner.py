@@ -399,6 +399,16 @@ class Planner:
                     pick = [p_seed]
                 spread = 0.1 * cfg.candidate_spread
                 q = s.blend(node.q, s.perturb(rng, q_seed, spread, cols), cols)
+            elif c % 2 == 0 and not last and self.placed and need > 1:
+                # several contacts at once (a free hand): each picked pair's chain from a
+                # posture that placed that pair before, where there is one. From the
+                # node's own pose 150 of 1163 such projections converged (cube, 4 seeds);
+                # cube, 48 seeds, 30 s, back to back: median 4.16 s against 7.68 s
+                q = s.perturb(rng, node.q, 0.1 * cfg.candidate_spread, cols)
+                for p in pick:
+                    seen = [qq for pp, qq in self.placed if pp == p]
+                    if seen:
+                        q = s.blend(q, seen[int(rng.integers(len(seen)))], s.chain_cols(p, cols))
             elif not last:
                 q = s.perturb(rng, node.q, cfg.candidate_spread, cols)
             else:

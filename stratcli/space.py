@@ -718,6 +718,10 @@ class StratifiedSpace:
         """Whether some of the columns `cols` move the robot body of contact `pair`."""
         return bool(np.any(self._moves_body[pair][cols]))
 
+    def chain_cols(self, pair: int, cols: np.ndarray) -> np.ndarray:
+        """Those of the columns `cols` that move the robot body of contact `pair`."""
+        return cols[self._moves_body[pair][cols]]
+
     def blend(self, q: np.ndarray, source: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """q with the coordinates of the columns `cols` (hinges and slides) from source."""
         out = q.copy()

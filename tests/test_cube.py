@@ -265,6 +265,22 @@ def test_a_new_fingertip_is_placed_without_moving_the_held_one(space: Stratified
     assert placed >= 3
 
 
+def test_a_fingertips_chain_is_its_fingers_joints(space: StratifiedSpace) -> None:
+    """`chain_cols`: a two-tip candidate takes each tip's finger from a posture that
+    placed it before, so a tip's chain must be its own finger's four joints, no more."""
+    m = space.model
+    pair = tip_pairs(space)
+    for finger, joints in (
+        ("if", ("mcp", "rot", "pip", "dip")),
+        ("th", ("cmc", "axl", "mcp", "ipl")),
+    ):
+        dofs = {int(m.jnt_dofadr[m.joint(f"{finger}_{j}").id]) for j in joints}
+        chain = space.chain_cols(pair[f"{finger}_ds"], space.robot_cols)
+        assert set(chain.tolist()) == dofs
+    idx = pair["if_ds"]
+    assert len(space.chain_cols(idx, space.free_cols((idx,)))) == 0
+
+
 def test_a_push_of_two_tips_turns_the_cube(space: StratifiedSpace) -> None:
     """From a thumb-index grasp, a push toward a turn both cones admit moves the cube. A
     push's progress is the object's: judged against the whole step (the finger joints'
