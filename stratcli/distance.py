@@ -95,6 +95,11 @@ class Geometry:
         self._cull = len(g1) >= 4 * max(self.npairs, 1)
         self._init_spheres(pairs)
         self._box_size = model.geom_size
+        # per geom pair, for the bounds of all geom pairs at once (no culling)
+        self._gp_box_size = model.geom_size[self._box_of]
+        self._gp_other_rb = rb[self._other_of]
+        self._any_box = bool(np.any(self._isbox))
+        self._query_always = self.unbounded.copy()
         ngp = len(g1)
         self._all = np.arange(ngp)
         self.phi_gp = np.full(ngp, np.inf)  # (ngp,) per geom pair
@@ -179,20 +184,61 @@ class Geometry:
         m, d = self.model, self.data
         phi_gp = self.phi_gp
         xpos = d.geom_xpos
-        if self._cull:
-            # body pairs first: those whose spheres are beyond their cut-off are done
-            R = d.xmat[self._s_body].reshape(-1, 3, 3)
-            centers = d.xpos[self._s_body] + np.einsum("kij,kj->ki", R, self._s_center)
-            dc = centers[self._side1] - centers[self._side2]
-            lb_pair = np.sqrt(np.einsum("ij,ij->i", dc, dc)) - self._s_rsum
-            phi_gp[:] = np.repeat(lb_pair, self._sizes)
-            sub = np.flatnonzero(np.repeat(lb_pair < self.pair_cutoff, self._sizes))
+        if not self._cull:
+            near = self._bound_all(phi_gp, xpos, d.geom_xmat)
         else:
-            sub = self._all
+            near = self._bound_culled(phi_gp, xpos)
+        self.queried[:] = False
+        self.queried[near] = True
+        cut, g1, g2, rows = self._cut_list, self._g1_list, self._g2_list, self._fromto_rows
+        idx = near.tolist()
+        self.queries += len(idx)
+        dist = mujoco.mj_geomDistance
+        phi_gp[idx] = [dist(m, d, g1[k], g2[k], cut[k], rows[k]) for k in idx]
+        if len(phi_gp):
+            self.phi[:] = np.minimum.reduceat(phi_gp, self.starts)
+        self._phi_valid = True
+        return self.phi
+
+    def _bound_all(self, phi_gp: np.ndarray, xpos: np.ndarray, xmat: np.ndarray) -> np.ndarray:
+        """Lower bounds of every geom pair into `phi_gp` (few geom pairs: no culling by
+        body); the geom pairs to query. Whole-array operations only: with about a hundred
+        geom pairs the count of numpy calls, not their size, is the cost."""
+        # `take`, not fancy indexing: a quarter of the time at this size
+        diff = xpos.take(self.g1, axis=0)
+        diff -= xpos.take(self.g2, axis=0)
+        lb = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+        lb -= self.rsum
+        if self._any_box:
+            # where the spheres come within the cut-off and one geom is a box, the
+            # distance from the other's sphere to the box is the tighter bound
+            Rb = xmat.take(self._box_of, axis=0).reshape(-1, 3, 3)
+            rel = xpos.take(self._other_of, axis=0)
+            rel -= xpos.take(self._box_of, axis=0)
+            out = np.einsum("kji,kj->ki", Rb, rel)
+            np.abs(out, out=out)
+            out -= self._gp_box_size
+            np.maximum(out, 0.0, out=out)
+            box = np.sqrt(np.einsum("ij,ij->i", out, out))
+            box -= self._gp_other_rb
+            np.maximum(lb, box, out=lb, where=self._isbox & (lb < self.cut_gp))
+        phi_gp[:] = lb
+        return ((lb < self.cut_gp) | self._query_always).nonzero()[0]
+
+    def _bound_culled(self, phi_gp: np.ndarray, xpos: np.ndarray) -> np.ndarray:
+        """Lower bounds into `phi_gp` with body pairs culled first by a sphere per side
+        (many geom pairs per body pair); the geom pairs to query."""
+        m, d = self.model, self.data
+        # body pairs first: those whose spheres are beyond their cut-off are done
+        R = d.xmat[self._s_body].reshape(-1, 3, 3)
+        centers = d.xpos[self._s_body] + np.einsum("kij,kj->ki", R, self._s_center)
+        dc = centers[self._side1] - centers[self._side2]
+        lb_pair = np.sqrt(np.einsum("ij,ij->i", dc, dc)) - self._s_rsum
+        phi_gp[:] = np.repeat(lb_pair, self._sizes)
+        sub = np.flatnonzero(np.repeat(lb_pair < self.pair_cutoff, self._sizes))
         diff = xpos[self.g1[sub]] - xpos[self.g2[sub]]
         lb = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - self.rsum[sub]
-        if self._cull:
-            lb = np.maximum(lb, phi_gp[sub])  # the sphere around a body may be the tighter
+        lb = np.maximum(lb, phi_gp[sub])  # the sphere around a body may be the tighter
         phi_gp[sub] = lb
         # geom pairs whose spheres come within the cut-off; where one is a box, the
         # distance from the other's sphere to the box is the tighter bound
@@ -205,18 +251,7 @@ class Geometry:
             out = np.maximum(np.abs(local) - self._box_size[b], 0.0)
             bound = np.sqrt(np.einsum("ij,ij->i", out, out)) - m.geom_rbound[o]
             phi_gp[ks] = np.maximum(phi_gp[ks], bound)
-        near = cand[(phi_gp[cand] < self.cut_gp[cand]) | self.unbounded[cand]]
-        self.queried[:] = False
-        self.queried[near] = True
-        cut, g1, g2, rows = self._cut_list, self._g1_list, self._g2_list, self._fromto_rows
-        idx = near.tolist()
-        self.queries += len(idx)
-        dist = mujoco.mj_geomDistance
-        phi_gp[idx] = [dist(m, d, g1[k], g2[k], cut[k], rows[k]) for k in idx]
-        if len(phi_gp):
-            self.phi[:] = np.minimum.reduceat(phi_gp, self.starts)
-        self._phi_valid = True
-        return self.phi
+        return cand[(phi_gp[cand] < self.cut_gp[cand]) | self.unbounded[cand]]
 
     def min_gap(self, qpos: np.ndarray) -> float:
         """Smallest signed distance over every geom pair at `qpos` [m], capped at the
