@@ -8,6 +8,7 @@ geoms for `mj_geomDistance`, `mj_comPos` fills `cdof` for `mj_jac`), and nothing
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import mujoco
@@ -66,6 +67,8 @@ class Geometry:
         self.starts = np.array(starts, dtype=np.intp)
         self.ends = np.append(self.starts[1:], len(g1)).astype(np.intp)
         self._sizes = self.ends - self.starts  # geom pairs per body pair
+        self._starts_list = self.starts.tolist()
+        self._ends_list = self.ends.tolist()
         self.cut_gp = np.repeat(self.pair_cutoff, self._sizes)  # (ngp,)
         self._cut_list = self.cut_gp.tolist()
         self._g1_list = g1
@@ -115,7 +118,7 @@ class Geometry:
         self.queries = 0  # mj_geomDistance calls, for profiling
         # the configuration placed last, and whether phi is that of it: moves evaluate
         # the same configuration several times (a step's end, its check, the next step)
-        self._qpos: np.ndarray | None = None
+        self._qpos: bytes | None = None  # its bytes: comparing them is cheaper than arrays
         self._phi_valid = False
 
     def _init_spheres(self, pairs: Sequence[PairSpec]) -> None:
@@ -165,12 +168,13 @@ class Geometry:
         """Place every body at `qpos` (nq,): kinematics and cdof, nothing more. Placing
         the configuration already placed costs nothing, so positions must be written
         through this method only (`evaluate` trusts it to know the current state)."""
-        if self._qpos is not None and np.array_equal(qpos, self._qpos):
+        key = np.asarray(qpos, dtype=np.float64).tobytes()
+        if key == self._qpos:
             return
         self.data.qpos[:] = qpos
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)
-        self._qpos = self.data.qpos.copy()
+        self._qpos = key
         self._phi_valid = False
 
     def evaluate(self) -> np.ndarray:
@@ -267,8 +271,11 @@ class Geometry:
     # --------------------------------------------------------------- geometry
     def argmin(self, i: int) -> int:
         """Index of the geom pair that realises pair i's distance."""
-        s, e = self.starts[i], self.ends[i]
-        return int(s + np.argmin(self.phi_gp[s:e]))
+        s, e = self._starts_list[i], self._ends_list[i]
+        if e - s == 1:
+            return s
+        seg = self.phi_gp[s:e].tolist()  # a few values: plain Python beats np.argmin
+        return s + seg.index(min(seg))
 
     def witness(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Witness points p1 on body1, p2 on body2 and the normal n from body1 to body2.
@@ -292,7 +299,7 @@ class Geometry:
         p1 = self.fromto[k, :3]
         p2 = self.fromto[k, 3:]
         diff = p2 - p1
-        nrm = float(np.sqrt(diff @ diff))
+        nrm = math.sqrt(float(diff @ diff))
         if nrm > 1e-9:
             n = diff / nrm if self.phi_gp[k] >= 0 else -diff / nrm
             self._last_normal[i] = n
