@@ -110,6 +110,20 @@ class Geometry:
         self._fromto_rows = list(self.fromto)  # a view per row, made once
         self.phi = np.full(self.npairs, np.inf)  # (npairs,) per body pair
         self.queried = np.zeros(ngp, dtype=bool)
+        # the same arrays for the configuration placed before the last one: a step's
+        # midpoint is evaluated between two evaluations of its end (one evaluation in
+        # ten on the T-block), and going back to it swaps them back in
+        fromto = np.zeros((ngp, 6))
+        self._prev: tuple[np.ndarray, np.ndarray, list[np.ndarray], np.ndarray, np.ndarray]
+        self._prev = (
+            np.full(ngp, np.inf),
+            fromto,
+            list(fromto),
+            np.full(self.npairs, np.inf),
+            np.zeros(ngp, dtype=bool),
+        )
+        self._prev_key: bytes | None = None
+        self._prev_valid = False
         self._last_normal = np.tile(np.array([0.0, 0.0, 1.0]), (self.npairs, 1))
         self._normal_ok = np.zeros(self.npairs, dtype=bool)
         nv = model.nv
@@ -171,11 +185,17 @@ class Geometry:
         key = np.asarray(qpos, dtype=np.float64).tobytes()
         if key == self._qpos:
             return
+        # the current results become the previous ones, and the previous ones current:
+        # kept where qpos is the configuration placed before, else overwritten later
+        here = (self.phi_gp, self.fromto, self._fromto_rows, self.phi, self.queried)
+        (self.phi_gp, self.fromto, self._fromto_rows, self.phi, self.queried) = self._prev
+        self._prev = here
+        back = key == self._prev_key
+        self._prev_key, self._qpos = self._qpos, key
+        self._phi_valid, self._prev_valid = back and self._prev_valid, self._phi_valid
         self.data.qpos[:] = qpos
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)
-        self._qpos = key
-        self._phi_valid = False
 
     def evaluate(self) -> np.ndarray:
         """Signed distance of every pair at the current state [m], (npairs,).

@@ -408,16 +408,14 @@ class StratifiedSpace:
         uniformly over rotations.
         """
         q = base.copy()
-        for d in self.all_cols.tolist():
-            qa = self._q_of_dof[d]
-            if qa < 0:
-                continue
-            lo, hi = self.lower[qa], self.upper[qa]
-            if not np.isfinite(lo):
-                lo = base[qa] - math.pi
-            if not np.isfinite(hi):
-                hi = base[qa] + math.pi
-            q[qa] = rng.uniform(lo, hi)
+        # one draw per coordinate, in column order, as a single call (the same stream
+        # as one call per coordinate)
+        qa = self._q_of_dof[self.all_cols]
+        qa = qa[qa >= 0]
+        lo, hi = self.lower[qa], self.upper[qa]
+        lo = np.where(np.isfinite(lo), lo, base[qa] - math.pi)
+        hi = np.where(np.isfinite(hi), hi, base[qa] + math.pi)
+        q[qa] = rng.uniform(lo, hi)
         planned = set(self.all_cols.tolist())
         for qa, da in self._ball:
             if da in planned:
