@@ -67,6 +67,7 @@ class Geometry:
         self.starts = np.array(starts, dtype=np.intp)
         self.ends = np.append(self.starts[1:], len(g1)).astype(np.intp)
         self._sizes = self.ends - self.starts  # geom pairs per body pair
+        self._gp_pair = np.repeat(np.arange(self.npairs), self._sizes)  # body pair of each
         self._starts_list = self.starts.tolist()
         self._ends_list = self.ends.tolist()
         self.cut_gp = np.repeat(self.pair_cutoff, self._sizes)  # (ngp,)
@@ -253,29 +254,40 @@ class Geometry:
         """Lower bounds into `phi_gp` with body pairs culled first by a sphere per side
         (many geom pairs per body pair); the geom pairs to query."""
         m, d = self.model, self.data
+        # `take`, not fancy indexing, throughout: several times faster at these sizes
         # body pairs first: those whose spheres are beyond their cut-off are done
-        R = d.xmat[self._s_body].reshape(-1, 3, 3)
-        centers = d.xpos[self._s_body] + np.einsum("kij,kj->ki", R, self._s_center)
-        dc = centers[self._side1] - centers[self._side2]
-        lb_pair = np.sqrt(np.einsum("ij,ij->i", dc, dc)) - self._s_rsum
-        phi_gp[:] = np.repeat(lb_pair, self._sizes)
-        sub = np.flatnonzero(np.repeat(lb_pair < self.pair_cutoff, self._sizes))
-        diff = xpos[self.g1[sub]] - xpos[self.g2[sub]]
-        lb = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - self.rsum[sub]
-        lb = np.maximum(lb, phi_gp[sub])  # the sphere around a body may be the tighter
+        R = d.xmat.take(self._s_body, axis=0).reshape(-1, 3, 3)
+        centers = d.xpos.take(self._s_body, axis=0)
+        centers += np.einsum("kij,kj->ki", R, self._s_center)
+        dc = centers.take(self._side1, axis=0)
+        dc -= centers.take(self._side2, axis=0)
+        lb_pair = np.sqrt(np.einsum("ij,ij->i", dc, dc))
+        lb_pair -= self._s_rsum
+        phi_gp[:] = lb_pair.take(self._gp_pair)
+        sub = (lb_pair < self.pair_cutoff).take(self._gp_pair).nonzero()[0]
+        diff = xpos.take(self.g1.take(sub), axis=0)
+        diff -= xpos.take(self.g2.take(sub), axis=0)
+        lb = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+        lb -= self.rsum.take(sub)
+        np.maximum(lb, phi_gp.take(sub), out=lb)  # the sphere around a body may be the tighter
         phi_gp[sub] = lb
         # geom pairs whose spheres come within the cut-off; where one is a box, the
         # distance from the other's sphere to the box is the tighter bound
-        cand = sub[(lb < self.cut_gp[sub]) | self.unbounded[sub]]
-        ks = cand[self._isbox[cand]]
+        cand = sub[(lb < self.cut_gp.take(sub)) | self.unbounded.take(sub)]
+        ks = cand[self._isbox.take(cand)]
         if len(ks):
-            b, o = self._box_of[ks], self._other_of[ks]
-            Rb = d.geom_xmat[b].reshape(-1, 3, 3)
-            local = np.einsum("kji,kj->ki", Rb, xpos[o] - xpos[b])
-            out = np.maximum(np.abs(local) - self._box_size[b], 0.0)
-            bound = np.sqrt(np.einsum("ij,ij->i", out, out)) - m.geom_rbound[o]
-            phi_gp[ks] = np.maximum(phi_gp[ks], bound)
-        return cand[(phi_gp[cand] < self.cut_gp[cand]) | self.unbounded[cand]]
+            b, o = self._box_of.take(ks), self._other_of.take(ks)
+            Rb = d.geom_xmat.take(b, axis=0).reshape(-1, 3, 3)
+            rel = xpos.take(o, axis=0)
+            rel -= xpos.take(b, axis=0)
+            out = np.einsum("kji,kj->ki", Rb, rel)
+            np.abs(out, out=out)
+            out -= self._box_size.take(b, axis=0)
+            np.maximum(out, 0.0, out=out)
+            bound = np.sqrt(np.einsum("ij,ij->i", out, out))
+            bound -= m.geom_rbound.take(o)
+            phi_gp[ks] = np.maximum(phi_gp.take(ks), bound)
+        return cand[(phi_gp.take(cand) < self.cut_gp.take(cand)) | self.unbounded.take(cand)]
 
     def min_gap(self, qpos: np.ndarray) -> float:
         """Smallest signed distance over every geom pair at `qpos` [m], capped at the
