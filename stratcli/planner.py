@@ -283,8 +283,15 @@ class Planner:
                 return
             k = leaf[-1]
             st = self.states[k]
-            seg = s.break_contact(st, self._to_let_go(st, desired))
+            first = self._to_let_go(st, desired)
+            seg = s.break_contact(st, first)
             self._record("break", seg)
+            for j in [p for p in st.active if p != first] if not seg.waypoints else []:
+                # wedged (the way off runs into an obstacle): let go of another instead
+                seg = s.break_contact(st, j)
+                self._record("break", seg)
+                if seg.waypoints:
+                    break
             if not seg.waypoints:
                 self.node_fails[leaf] += 1  # a pose that cannot let go counts as one too
                 return

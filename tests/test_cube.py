@@ -16,7 +16,7 @@ from stratcli.goal import Goal, quat_angle
 from stratcli.planner import Planner, walk_counts
 from stratcli.scene import load_scene
 from stratcli.solve import plan_scene
-from stratcli.space import StratifiedSpace
+from stratcli.space import Segment, StratifiedSpace, Waypoint
 from stratcli.stratum import State, licq_rank, stack_rows
 
 TASK = Path(__file__).resolve().parents[1] / "tasks" / "cube.yaml"
@@ -324,6 +324,31 @@ def test_a_regrasp_lets_go_of_the_contact_whose_cone_refuses(space: StratifiedSp
 
 # a seed `strat bench tasks/cube.yaml --trials 48 --time-limit 60` solved in 16.8 s (at 436901e)
 GAIT_SEED = 47
+
+
+def test_a_regrasp_that_cannot_let_go_of_one_tip_lets_go_of_the_other(
+    space: StratifiedSpace, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Where the contact a regrasp picks cannot be let go (its way off runs into something
+    that must stay apart), the growth lets go of another held contact rather than count
+    the pose as failed: a T-block hand wedged between the block and an obstacle tried the
+    same break at the same pose again and again."""
+    state = thumb_index_grasp(space, np.random.default_rng(4))
+    planner = Planner(space, seed=0)
+    planner._add(-1, (Waypoint(state, "start"),))
+    planner.push_fails[0] = 99  # the node pushes no more: the growth goes to its regrasp
+    target = turn(space, state.q, np.array([0.0, 0.0, 1.0]), 0.2)
+    tried: list[int] = []
+    real = space.break_contact
+
+    def wedged_once(st: State, pair: int) -> Segment:
+        tried.append(pair)
+        return Segment((), "apart") if len(tried) == 1 else real(st, pair)
+
+    monkeypatch.setattr(space, "break_contact", wedged_once)
+    planner._grow_object(target)
+    assert len(tried) >= 2 and tried[0] != tried[1]
+    assert set(tried[:2]) == set(state.active)
 
 
 def test_the_gait_is_forced_without_breaks_the_cube_does_not_turn_120_degrees() -> None:
