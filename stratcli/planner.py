@@ -235,6 +235,11 @@ class Planner:
             j = int(self.rng.choice(extra))
             seg = s.break_contact(node, j)
             self._record("break", seg)
+            for other in [p for p in extra if p != j] if not seg.waypoints else []:
+                seg = s.break_contact(node, other)  # wedged: let go of another instead
+                self._record("break", seg)
+                if seg.waypoints:
+                    break
             if seg.waypoints:
                 k = self._add_segment(i, seg)
                 # a push that cannot go on from here is a regrasp: touch again elsewhere
