@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import yaml
 from typer.testing import CliRunner
@@ -571,6 +572,32 @@ def test_read_trials_ignores_a_torn_last_line(tmp_path: Path) -> None:
     path.write_text('{"seed": 0, "solved": true}\n{"seed": 1, "sol')
     assert read_trials(path) == [{"seed": 0, "solved": True}]
     assert read_trials(tmp_path / "none.jsonl") == []
+
+
+def test_the_reference_workload_computes_what_the_geometry_does() -> None:
+    """The frozen copy of the planner's distance code in the reference workload gives the
+    signed distances and gradients `Geometry` gives on the workload's model and path, so
+    it is still the planner's kind of work (only its cost is frozen)."""
+    import mujoco
+
+    from stratcli import reference
+    from stratcli.distance import Geometry
+    from stratcli.scene import PairSpec
+
+    model = mujoco.MjModel.from_xml_string(reference._XML)
+    work = reference._Workload(model)
+    specs = [
+        PairSpec(f"p{i}", "a", "b", b1, b2, (), (), tuple(g1), tuple(g2), True)
+        for i, (b1, b2, g1, g2, _cut) in enumerate(reference._pairs(model))
+    ]
+    geo = Geometry(model, specs, cutoff=0.1)
+    t = np.linspace(0.0, 1.0, 40)
+    for q in np.stack([0.4 - 0.8 * t, 0.6 * np.sin(6.0 * t), 0.3 * np.cos(4.0 * t)], axis=1):
+        work.place(q)
+        geo.set_qpos(q)
+        np.testing.assert_allclose(work.evaluate(), geo.evaluate(), atol=1e-12)
+        for i in range(geo.npairs):
+            np.testing.assert_allclose(work.gradient(i), geo.gradient(i), atol=1e-9)
 
 
 def test_the_reference_workload_is_fixed_and_timed() -> None:
