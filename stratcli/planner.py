@@ -232,14 +232,7 @@ class Planner:
         # 3. break a contact the target does not hold
         extra = [j for j in node.active if j not in target_active]
         if extra and self.cfg.breaks:
-            j = int(self.rng.choice(extra))
-            seg = s.break_contact(node, j)
-            self._record("break", seg)
-            for other in [p for p in extra if p != j] if not seg.waypoints else []:
-                seg = s.break_contact(node, other)  # wedged: let go of another instead
-                self._record("break", seg)
-                if seg.waypoints:
-                    break
+            seg = self._let_go(node, int(self.rng.choice(extra)), extra)
             if seg.waypoints:
                 k = self._add_segment(i, seg)
                 # a push that cannot go on from here is a regrasp: touch again elsewhere
@@ -288,15 +281,7 @@ class Planner:
                 return
             k = leaf[-1]
             st = self.states[k]
-            first = self._to_let_go(st, desired)
-            seg = s.break_contact(st, first)
-            self._record("break", seg)
-            for j in [p for p in st.active if p != first] if not seg.waypoints else []:
-                # wedged (the way off runs into an obstacle): let go of another instead
-                seg = s.break_contact(st, j)
-                self._record("break", seg)
-                if seg.waypoints:
-                    break
+            seg = self._let_go(st, self._to_let_go(st, desired), list(st.active))
             if not seg.waypoints:
                 self.node_fails[leaf] += 1  # a pose that cannot let go counts as one too
                 return
@@ -306,6 +291,21 @@ class Planner:
         self._touch_and_push(i, target)
         if not any(self._object_key(self.Q[k]) != key for k in range(n0, len(self.states))):
             self.node_fails[leaf] += 1  # the object did not move: count it against the pose
+
+    def _let_go(self, state: State, first: int, pairs: list[int]) -> Segment:
+        """Break `first`, or where it cannot be let go (wedged: its way off runs into a
+        surface that must stay apart), the next of `pairs` that can; the last segment
+        tried. T-block seed 13 (at 915f365) tried one wedged break, the hand between the
+        block and an obstacle, at one pose for 8 s."""
+        seg = self.space.break_contact(state, first)
+        self._record("break", seg)
+        for j in pairs:
+            if seg.waypoints:
+                break
+            if j != first:
+                seg = self.space.break_contact(state, j)
+                self._record("break", seg)
+        return seg
 
     def _to_let_go(self, state: State, desired: np.ndarray) -> int:
         """The contact to break for a regrasp: the one whose loss leaves the held contacts
