@@ -105,7 +105,6 @@ class Geometry:
         self._any_box = bool(np.any(self._isbox))
         self._query_always = self.unbounded.copy()
         ngp = len(g1)
-        self._all = np.arange(ngp)
         self.phi_gp = np.full(ngp, np.inf)  # (ngp,) per geom pair
         self.fromto = np.zeros((ngp, 6))  # witness points, valid where queried
         self._fromto_rows = list(self.fromto)  # a view per row, made once
