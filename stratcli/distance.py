@@ -98,30 +98,17 @@ class Geometry:
         # of boxes: 14 on average); with a few, it costs more numpy calls than it saves
         self._cull = len(g1) >= 4 * max(self.npairs, 1)
         self._init_spheres(pairs)
-        self._box_size = model.geom_size
-        # per geom pair, for the bounds of all geom pairs at once (no culling)
+        # per geom pair with a box: that box's half sizes, the other geom's radius
         self._gp_box_size = model.geom_size[self._box_of]
         self._gp_other_rb = rb[self._other_of]
         self._any_box = bool(np.any(self._isbox))
-        self._query_always = self.unbounded.copy()
-        ngp = len(g1)
-        self.phi_gp = np.full(ngp, np.inf)  # (ngp,) per geom pair
-        self.fromto = np.zeros((ngp, 6))  # witness points, valid where queried
-        self._fromto_rows = list(self.fromto)  # a view per row, made once
-        self.phi = np.full(self.npairs, np.inf)  # (npairs,) per body pair
-        self.queried = np.zeros(ngp, dtype=bool)
+        # phi_gp (ngp,) per geom pair, fromto (ngp, 6) its witness points (valid where
+        # queried) with a view per row made once, phi (npairs,) per body pair, queried
+        (self.phi_gp, self.fromto, self._fromto_rows, self.phi, self.queried) = self._results()
         # the same arrays for the configuration placed before the last one: a step's
         # midpoint is evaluated between two evaluations of its end (one evaluation in
         # ten on the T-block), and going back to it swaps them back in
-        fromto = np.zeros((ngp, 6))
-        self._prev: tuple[np.ndarray, np.ndarray, list[np.ndarray], np.ndarray, np.ndarray]
-        self._prev = (
-            np.full(ngp, np.inf),
-            fromto,
-            list(fromto),
-            np.full(self.npairs, np.inf),
-            np.zeros(ngp, dtype=bool),
-        )
+        self._prev = self._results()
         self._prev_key: bytes | None = None
         self._prev_valid = False
         self._last_normal = np.tile(np.array([0.0, 0.0, 1.0]), (self.npairs, 1))
@@ -134,6 +121,21 @@ class Geometry:
         # the same configuration several times (a step's end, its check, the next step)
         self._qpos: bytes | None = None  # its bytes: comparing them is cheaper than arrays
         self._phi_valid = False
+
+    def _results(
+        self,
+    ) -> tuple[np.ndarray, np.ndarray, list[np.ndarray], np.ndarray, np.ndarray]:
+        """Fresh arrays for one configuration's results: phi_gp, fromto, fromto's rows,
+        phi and queried."""
+        ngp = len(self._g1_list)
+        fromto = np.zeros((ngp, 6))
+        return (
+            np.full(ngp, np.inf),
+            fromto,
+            list(fromto),
+            np.full(self.npairs, np.inf),
+            np.zeros(ngp, dtype=bool),
+        )
 
     def _init_spheres(self, pairs: Sequence[PairSpec]) -> None:
         """One sphere per side of each pair, around its geoms in their body's frame.
@@ -247,12 +249,12 @@ class Geometry:
             box -= self._gp_other_rb
             np.maximum(lb, box, out=lb, where=self._isbox & (lb < self.cut_gp))
         phi_gp[:] = lb
-        return ((lb < self.cut_gp) | self._query_always).nonzero()[0]
+        return ((lb < self.cut_gp) | self.unbounded).nonzero()[0]
 
     def _bound_culled(self, phi_gp: np.ndarray, xpos: np.ndarray) -> np.ndarray:
         """Lower bounds into `phi_gp` with body pairs culled first by a sphere per side
         (many geom pairs per body pair); the geom pairs to query."""
-        m, d = self.model, self.data
+        d = self.data
         # `take`, not fancy indexing, throughout: several times faster at these sizes
         # body pairs first: those whose spheres are beyond their cut-off are done
         R = d.xmat.take(self._s_body, axis=0).reshape(-1, 3, 3)
@@ -281,10 +283,10 @@ class Geometry:
             rel -= xpos.take(b, axis=0)
             out = np.einsum("kji,kj->ki", Rb, rel)
             np.abs(out, out=out)
-            out -= self._box_size.take(b, axis=0)
+            out -= self._gp_box_size.take(ks, axis=0)
             np.maximum(out, 0.0, out=out)
             bound = np.sqrt(np.einsum("ij,ij->i", out, out))
-            bound -= m.geom_rbound.take(o)
+            bound -= self._gp_other_rb.take(ks)
             phi_gp[ks] = np.maximum(phi_gp.take(ks), bound)
         return cand[(phi_gp.take(cand) < self.cut_gp.take(cand)) | self.unbounded.take(cand)]
 
