@@ -75,6 +75,12 @@ class PlannerConfig(BaseModel):
         " approaches are long and pushes often cannot start (a hand's fingertips); where"
         " approaches are cheap, those that end in no push still leave nodes near the object",
     )
+    push_keeps_contacts: bool = Field(
+        True,
+        description="a push holds the contacts it has and makes no other: the robot slides"
+        " along the object where another of its bodies comes near it and stops short of"
+        " touching it; a push that cannot take one step so lets the other contact close",
+    )
     object_focus: float = Field(
         0.7,
         ge=0,

@@ -224,7 +224,10 @@ class Planner:
                 return
         # 2. move within the current stratum (a push, where the object may move)
         push = s.supported(node.active) and self._moves_object(node, target)
-        seg = s.within(node, target, max_steps=self.cfg.extend_steps, drive_object=push)
+        if push:
+            seg = self._push(node, target)
+        else:
+            seg = s.within(node, target, max_steps=self.cfg.extend_steps)
         self._record("within", seg)
         if seg.waypoints:
             self._add_segment(i, seg)
@@ -267,9 +270,7 @@ class Planner:
                 if score > best_score:
                     best, best_score = k, score
         if best >= 0:
-            seg = s.within(
-                self.states[best], target, max_steps=self.cfg.extend_steps, drive_object=True
-            )
+            seg = self._push(self.states[best], target)
             self._record("push", seg)
             if seg.waypoints:
                 self._add_segment(best, seg)
@@ -291,6 +292,24 @@ class Planner:
         self._touch_and_push(i, target)
         if not any(self._object_key(self.Q[k]) != key for k in range(n0, len(self.states))):
             self.node_fails[leaf] += 1  # the object did not move: count it against the pose
+
+    def _push(self, state: State, target: np.ndarray, *, max_steps: int = 0) -> Segment:
+        """Push the object from `state` toward `target` (`max_steps`, 0: `extend_steps`).
+
+        With `push_keeps_contacts` the push holds its contacts and makes no other: the
+        object contacts it does not hold are surfaces the robot slides along and stops
+        short of. Where that stops it before its first step, it pushes again letting
+        them close. Before, 98 of 700 pushes (T-block, 8 seeds) ended when a second link
+        touched the block, and the next push had to fit both cones.
+        """
+        s = self.space
+        steps = max_steps or self.cfg.extend_steps
+        if not self.cfg.push_keeps_contacts:
+            return s.within(state, target, max_steps=steps, drive_object=True)
+        seg = s.within(state, target, max_steps=steps, drive_object=True, avoid=s.support)
+        if seg.waypoints or seg.end != "apart":
+            return seg
+        return s.within(state, target, max_steps=steps, drive_object=True, glide=s.support)
 
     def _let_go(self, state: State, first: int, pairs: list[int]) -> Segment:
         """Break `first`, or where it cannot be let go (wedged: its way off runs into a
@@ -440,9 +459,7 @@ class Planner:
                 # the cube an approach and a make cost several placements, and 308 of 963
                 # touches (4 seeds, 30 s; 7 of 10 that approached) approached and made a
                 # contact whose push could not take its first step
-                probe = s.within(
-                    State(pr.q, pr.active, pr.anchors), target, max_steps=1, drive_object=True
-                )
+                probe = self._push(State(pr.q, pr.active, pr.anchors), target, max_steps=1)
                 if not probe.waypoints:
                     score = 0.0
             for p in pick:
@@ -500,7 +517,7 @@ class Planner:
         state = self.states[j]
         if not s.supported(state.active) or self._solved_node >= 0:
             return
-        seg = s.within(state, target, max_steps=cfg.extend_steps, drive_object=True)
+        seg = self._push(state, target)
         self._record("push", seg)
         if seg.waypoints:
             self._add_segment(j, seg)

@@ -928,6 +928,7 @@ class StratifiedSpace:
         object_free: bool | None = None,
         drive_object: bool = False,
         avoid: np.ndarray | None = None,
+        glide: np.ndarray | None = None,
     ) -> Segment:
         """Trace a discrete geodesic in the current stratum toward `target`.
 
@@ -947,6 +948,8 @@ class StratifiedSpace:
                 as the held contacts require (a push).
             avoid: (npairs,) bool, contact pairs that must not close on this segment
                 (it stops short of them, ending "apart").
+            glide: (npairs,) bool, contact pairs the segment slides along where it comes
+                near them, as it does along `avoid`'s, but that may close (relabelled).
         """
         cfg = self.cfg
         active, anchors = state.active, state.anchors
@@ -967,6 +970,9 @@ class StratifiedSpace:
         if drive_object:
             push_winv = 1.0 / self.weights
             push_winv[self.object_cols] *= 1e-3
+        slide_avoid = avoid
+        if glide is not None:
+            slide_avoid = glide if avoid is None else glide | avoid
         q = state.q.copy()
         phi = self.proj.evaluate(q)
         wps: list[Waypoint] = []
@@ -984,7 +990,7 @@ class StratifiedSpace:
             cone = self._cone_data(active) if object_free else None
             points = self._cone_points(cone) if cone else []
             d = P @ delta
-            d = self._slide(rows.J, phi, d, delta, cols, steer_winv, active, avoid)
+            d = self._slide(rows.J, phi, d, delta, cols, steer_winv, active, slide_avoid)
             if drive_object and cone:
                 # an object motion near the asked one that every contact cone admits and
                 # that slides along the obstacles it touches; the robot follows it
@@ -992,7 +998,7 @@ class StratifiedSpace:
                 if d_obj is None:
                     return Segment(tuple(wps), "cone")
                 d = P @ d_obj
-                d = self._slide(rows.J, phi, d, d_obj, cols, steer_winv, active, avoid)
+                d = self._slide(rows.J, phi, d, d_obj, cols, steer_winv, active, slide_avoid)
             nrm = float(np.sqrt(np.sum(d * d / winv)))
             if nrm < 1e-3 * cfg.step:
                 return Segment(tuple(wps), "reached" if dist < cfg.step else "stuck")
