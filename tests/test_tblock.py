@@ -153,3 +153,26 @@ def test_push_direction_keeps_an_admissible_motion_and_steers_one_that_is_not(
         else:
             steered += 1
     assert kept + steered >= 5
+
+
+def test_a_push_that_keeps_its_contact_set_seldom_closes_another(space: StratifiedSpace) -> None:
+    """`planner.push_keeps_contacts`: from the tree's one-contact nodes, pushing toward the
+    goal closes a second robot–block contact in far fewer pushes than a plain push does,
+    and moves the block about as often."""
+    from stratcli.planner import Planner
+
+    planner = Planner(space, seed=0)
+    planner.solve(time_limit=30)
+    nodes = [st for st in planner.states if len(st.active) == 1]
+    assert len(nodes) >= 10
+    counts = {}
+    for keep in (False, True):
+        planner.cfg = space.cfg.model_copy(update={"push_keeps_contacts": keep})
+        segs = [planner._push(st, space.goal.apply(st.q)) for st in nodes]
+        moved = [seg for seg in segs if seg.waypoints]
+        more = sum(any(len(w.state.active) > 1 for w in seg.waypoints) for seg in moved)
+        counts[keep] = (more, len(moved))
+    (more_off, moved_off), (more_on, moved_on) = counts[False], counts[True]
+    assert more_off >= 4
+    assert 2 * more_on < more_off
+    assert moved_on >= moved_off - 3
