@@ -165,7 +165,7 @@ def test_a_push_that_keeps_its_contact_set_seldom_closes_another(space: Stratifi
     planner.solve(time_limit=30)
     nodes = [st for st in planner.states if len(st.active) == 1]
     assert len(nodes) >= 10
-    counts = {}
+    counts: dict[bool, tuple[int, int]] = {}
     for keep in (False, True):
         planner.cfg = space.cfg.model_copy(update={"push_keeps_contacts": keep})
         segs = [planner._push(st, space.goal.apply(st.q)) for st in nodes]
