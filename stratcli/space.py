@@ -1293,13 +1293,6 @@ class StratifiedSpace:
         near = np.flatnonzero(self.proj.apart & ~self.robot_pair & (phi < 5.0 * self.contact_tol))
         G = np.array([self.geo.gradient(j)[ob] for j in near.tolist()]).reshape(-1, len(ob))
 
-        def admissible(dd: np.ndarray) -> bool:
-            if len(G) and np.any(G @ dd < -1e-9 * size):
-                return False
-            full = np.zeros(self.nv)
-            full[ob] = dd
-            return self._cone_ok(cone, full, margin=0.03)
-
         def slid(dd: np.ndarray) -> np.ndarray:
             if not len(G):
                 return dd
@@ -1318,16 +1311,25 @@ class StratifiedSpace:
             return self._steer_into_cones(cone, full, cols)[oc]
 
         best, best_cos = None, 0.05
+        wwant = w * want
 
         def consider(cands: list[np.ndarray]) -> None:
+            # the admissible candidate most aligned with the asked motion, all at once
             nonlocal best, best_cos
-            for c in cands:
-                n = float(np.sqrt(np.sum(w * c * c)))
-                if n < 1e-12:
-                    continue
-                cos = float(np.sum(w * c * want)) / (n * size)
-                if cos > best_cos and admissible(c):
-                    best, best_cos = c * (size / n), cos
+            C = np.array(cands)
+            n = np.sqrt(np.einsum("ij,ij->i", C * w, C))
+            valid = n >= 1e-12
+            cos = np.where(valid, C @ wwant, -np.inf) / np.where(valid, n * size, 1.0)
+            ok = cos > best_cos
+            if len(G) and ok.any():
+                ok &= ~np.any(C @ G.T < -1e-9 * size, axis=1)
+            if not ok.any():
+                return
+            idx = np.flatnonzero(ok)
+            ok[idx] = self._cones_admit(cone, C[idx], margin=0.03)
+            if ok.any():
+                j = int(np.argmax(np.where(ok, cos, -np.inf)))
+                best, best_cos = C[j] * (size / n[j]), float(cos[j])
 
         chain = [want, slid(want)]
         for _ in range(3):
@@ -1392,6 +1394,21 @@ class StratifiedSpace:
         out = delta.copy()
         out[oc] += corr
         return out
+
+    def _cones_admit(self, cone: list[ConeRow], C: np.ndarray, margin: float) -> np.ndarray:
+        """`_cone_ok` for many object motions at once: C (m, len(object_cols)); (m,) bool."""
+        ob = self.object_cols
+        moving = np.max(np.abs(C), axis=1) >= 1e-10
+        if not cone:
+            return ~moving
+        ok = np.ones(len(C), dtype=bool)
+        for _i, J, n_in, cosa, Jc, *_ in cone:
+            V = C @ J[:, ob].T
+            Vc = C @ Jc[:, ob].T
+            vn = np.sqrt(np.einsum("ij,ij->i", V, V))
+            vc = np.sqrt(np.einsum("ij,ij->i", Vc, Vc))
+            ok &= (vn >= 0.1 * vc) & (vn >= 1e-9) & (V @ n_in >= (cosa + margin) * vn)
+        return ok | ~moving
 
     def _cone_ok(self, cone: list[ConeRow], step: np.ndarray, margin: float = 0.02) -> bool:
         """Push, never pull, and never turn the object about the contact point; `margin`
