@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -354,7 +355,7 @@ class Projector:
             except np.linalg.LinAlgError:
                 return self._fail(q, it, residual, A, anchors, "licq")
             step = -(JW.T @ y)  # (c,)
-            norm = float(np.sqrt(np.sum(step * step / winv)))
+            norm = math.sqrt(float(step @ (step / winv)))
             if not np.isfinite(norm):
                 return self._fail(q, it, residual, A, anchors, "licq")
             if norm > step_cap:

@@ -27,6 +27,11 @@ _PUSH_DIRS = 8  # fixed directions a push may turn toward (see _push_direction)
 __all__ = ["Segment", "Waypoint", "StratifiedSpace"]
 
 
+def _norm(v: np.ndarray) -> float:
+    """Euclidean norm of a small vector (np.linalg.norm's wrapper costs more than this)."""
+    return math.sqrt(float(v @ v))
+
+
 @dataclass(frozen=True)
 class Reach:
     """Where a robot body can be: its frame at sampled robot configurations."""
@@ -393,7 +398,8 @@ class StratifiedSpace:
     def norm(self, dq: np.ndarray) -> float:
         """Weighted length of a tangent vector over the planned coordinates."""
         c = self.all_cols
-        return float(np.sqrt(np.sum(self.weights[c] * dq[c] ** 2)))
+        x = dq[c]
+        return math.sqrt(float(x @ (self.weights[c] * x)))
 
     def length(self, dq: np.ndarray) -> float:
         """Ambient (unweighted) length of a tangent vector over the planned coordinates."""
@@ -840,7 +846,7 @@ class StratifiedSpace:
                 return Segment(tuple(wps), "stuck")
             need = max(goal_gap - phi[pair], 0.0) + 0.5 * self.contact_tol
             d *= need / rate
-            nrm = float(np.sqrt(np.sum(d * d / winv)))
+            nrm = math.sqrt(float(d @ (d / winv)))
             # a sticking contact leaves its point in one longer step: in steps of `step` a
             # fingertip rose a fraction of a millimetre each, still labelled held, and its
             # recorded points drifted apart past contact_tol (3 of 24 cube plans failed
@@ -999,7 +1005,7 @@ class StratifiedSpace:
                     return Segment(tuple(wps), "cone")
                 d = P @ d_obj
                 d = self._slide(rows.J, phi, d, d_obj, cols, steer_winv, active, slide_avoid)
-            nrm = float(np.sqrt(np.sum(d * d / winv)))
+            nrm = math.sqrt(float(d @ (d / winv)))
             if nrm < 1e-3 * cfg.step:
                 return Segment(tuple(wps), "reached" if dist < cfg.step else "stuck")
             cap = cfg.step if object_free else self._free_step(phi, d / nrm, cols)
@@ -1158,7 +1164,7 @@ class StratifiedSpace:
         w = self.weights[cols]
         for _ in range(2):
             # held: a surface the step (at its length) would bring nearer than slide_gap
-            nrm = float(np.sqrt(np.sum(w * d * d)))
+            nrm = math.sqrt(float(d @ (w * d)))
             scale = min(1.0, self.cfg.step / nrm) if nrm > 0.0 else 1.0
             added = [
                 j
@@ -1190,7 +1196,7 @@ class StratifiedSpace:
         worst = np.inf
         for _i, J, n_in, cosa, *_ in self._cone_data(active):
             v = J @ obj
-            vn = float(np.linalg.norm(v))
+            vn = _norm(v)
             if vn < 1e-12:
                 return -1.0
             worst = min(worst, float(v @ n_in) / vn - cosa)
@@ -1200,7 +1206,8 @@ class StratifiedSpace:
         d = self.difference(q, target)
         if drive_object:
             c = self.object_cols
-            return float(np.sqrt(np.sum(self.weights[c] * d[c] ** 2)))
+            x = d[c]
+            return math.sqrt(float(x @ (self.weights[c] * x)))
         return self.norm(d)
 
     # ------------------------------------------------------------------ cone
@@ -1226,7 +1233,7 @@ class StratifiedSpace:
             # neither pushes nor pulls it, so that contact gets no cone
             Jo = J[:, self.object_cols]  # (3, k)
             n_eff = Jo @ np.linalg.lstsq(Jo, n_in, rcond=1e-9)[0]
-            ne = float(np.linalg.norm(n_eff))
+            ne = _norm(n_eff)
             # `strat check` skips a contact below 0.3 at its own witness points; a lower
             # bar here keeps every contact it tests tested by the planner too
             if ne < 0.15:
@@ -1266,7 +1273,7 @@ class StratifiedSpace:
         sees it."""
         for body, local, p0, n_in, cosa in points:
             v = self.geo.to_world(body, local) - p0
-            vn = float(np.linalg.norm(v))
+            vn = _norm(v)
             if vn < 1e-9:
                 continue
             if float(v @ n_in) < (cosa + 0.01) * vn:
@@ -1286,7 +1293,7 @@ class StratifiedSpace:
         ob = self.object_cols
         w = self.weights[ob]
         want = delta[oc]
-        size = float(np.sqrt(np.sum(w * want * want)))
+        size = math.sqrt(float(want @ (w * want)))
         if size < 1e-12:
             return None
         # obstacles within a few tolerances that only the object's motion can close
@@ -1365,14 +1372,14 @@ class StratifiedSpace:
         rows, rhs = [], []
         for _i, J, n_in, cosa, *_ in cone:
             v = J @ d_obj
-            vn = float(np.linalg.norm(v))
+            vn = _norm(v)
             if vn < 1e-12:
                 continue
             a = float(v @ n_in)
             if a >= (cosa + 0.02) * vn:
                 continue
             t = v - a * n_in
-            tn = float(np.linalg.norm(t))
+            tn = _norm(t)
             # aim further inside than the check's margin: the robot's follow-up moves the
             # contact point a little on the finite step
             alpha = max(math.acos(min(1.0, cosa + 0.06)), 0.0)
@@ -1421,8 +1428,8 @@ class StratifiedSpace:
             return False  # no held contact can push (a finger resting on top): it stays
         for _i, J, n_in, cosa, Jc, *_ in cone:
             v = J @ obj
-            vn = float(np.linalg.norm(v))
-            vc = float(np.linalg.norm(Jc @ obj))
+            vn = _norm(v)
+            vc = _norm(Jc @ obj)
             if vn < 0.1 * vc or vn < 1e-9:
                 return False
             # a margin inside the cone: the step is checked to first order, the plan is

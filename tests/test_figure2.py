@@ -227,6 +227,33 @@ def test_cone_rejects_a_turn_about_the_contact_point(
     assert not space._cone_ok(cone, np.array([0.0, 0.0, 0.0, 0.0, W]))
 
 
+def test_the_cone_test_of_many_motions_at_once_agrees_with_one_at_a_time(
+    pushing: tuple[StratifiedSpace, State],
+) -> None:
+    """`_cones_admit` (the push direction's candidates, all at once) gives `_cone_ok`'s
+    answer for every motion: random ones, pushes, pulls, a turn about the contact point."""
+    space, st = pushing
+    cone = cone_at(space, st)
+    ob = space.object_cols
+    rng = np.random.default_rng(0)
+    steps = [rng.normal(size=space.nv) * D for _ in range(200)]
+    steps += [
+        np.array([D, 0.0, D, 0.0, 0.0]),
+        np.array([0.0, 0.0, -D, 0.0, 0.0]),
+        _turn_about_contact(space, st),
+        np.zeros(space.nv),
+    ]
+    for margin in (0.02, 0.03):
+        batch = space._cones_admit(cone, np.array([x[ob] for x in steps]), margin=margin)
+        one = [space._cone_ok(cone, x, margin=margin) for x in steps]
+        assert batch.tolist() == one
+        assert 0 < sum(one) < len(one)  # both answers occur
+    assert space._cones_admit([], np.array([steps[0][ob], np.zeros(len(ob))]), 0.02).tolist() == [
+        False,
+        True,
+    ]
+
+
 def test_within_stops_at_the_cone(pushing: tuple[StratifiedSpace, State]) -> None:
     """The moves honour the cone: a push advances the block, a pull or a turn stops at once."""
     space, st = pushing
