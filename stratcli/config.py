@@ -81,12 +81,6 @@ class PlannerConfig(BaseModel):
         " along the object where another of its bodies comes near it and stops short of"
         " touching it; a push that cannot take one step so lets the other contact close",
     )
-    approach_paths: bool = Field(
-        False,
-        description="an approach to a new contact whose straight line is blocked (the"
-        " object or the table in the way) aims at the corners of a free path of the robot"
-        " round it, planned by RRT-Connect with the object still",
-    )
     object_focus: float = Field(
         0.7,
         ge=0,

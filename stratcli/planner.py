@@ -492,7 +492,12 @@ class Planner:
             # contact along its normal: an accidental touch elsewhere would be a contact in
             # the wrong place (for a sticking contact, a pin in the wrong place)
             q_pre = s.standoff(q_contact, new_pairs, cfg.standoff)
-            j = self._approach(j, q_pre)
+            seg = s.within(
+                start, q_pre, max_steps=4 * cfg.extend_steps, object_free=False, avoid=s.support
+            )
+            self._record("approach", seg)
+            if seg.waypoints:
+                j = self._add_segment(j, seg)
             if self._solved_node >= 0:
                 return
             state = self.states[j]
@@ -516,33 +521,6 @@ class Planner:
         self._record("push", seg)
         if seg.waypoints:
             self._add_segment(j, seg)
-
-    def _approach(self, j: int, q_pre: np.ndarray) -> int:
-        """Move the robot from node j toward the pre-contact pose `q_pre`, object still and
-        touching it nowhere; the last node reached.
-
-        With `approach_paths`, a start that holds nothing and whose straight line to the
-        pose is blocked aims at the corners of a free path round the obstacle first
-        (`StratifiedSpace.free_path`), each followed by the same checked move.
-        """
-        s, cfg = self.space, self.cfg
-        corners = [q_pre]
-        if cfg.approach_paths and not self.states[j].active:
-            corners = s.free_path(self.rng, self.states[j].q, q_pre) or [q_pre]
-        for c, corner in enumerate(corners):
-            seg = s.within(
-                self.states[j],
-                corner,
-                max_steps=4 * cfg.extend_steps,
-                object_free=False,
-                avoid=s.support,
-            )
-            self._record("approach" if c == len(corners) - 1 else "approach_corner", seg)
-            if seg.waypoints:
-                j = self._add_segment(j, seg)
-            if self._solved_node >= 0 or seg.end != "reached":
-                break
-        return j
 
     # ------------------------------------------------------------------ solve
     def solve(self, *, time_limit: float | None = None, max_nodes: int | None = None) -> PlanResult:

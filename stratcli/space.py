@@ -13,7 +13,6 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from stratcli.connect import free_path
 from stratcli.distance import Geometry
 from stratcli.goal import Goal
 from stratcli.projection import Projection, Projector
@@ -449,14 +448,6 @@ class StratifiedSpace:
         dq = np.zeros(self.nv)
         dq[cols] = JW.T @ y
         return self.proj.clip(self.geo.integrate(q, dq))
-
-    def free_path(
-        self, rng: np.random.Generator, q0: np.ndarray, q1: np.ndarray
-    ) -> list[np.ndarray] | None:
-        """Corners of a path of the robot alone from q0 to q1 (object still) that keeps
-        off the object and every surface it must stay apart from, q1 last; None where
-        none is found within the budget (`stratcli.connect`)."""
-        return free_path(self, rng, q0, q1, self.proj.apart | self.support)
 
     def can_place(self, pair: int) -> bool:
         """Whether `place_contact` applies to a pair: its object side has box geoms, and

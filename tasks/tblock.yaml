@@ -50,13 +50,6 @@ planner:
   free_stride: 4
   time_limit: 30.0
   cutoff: 0.05
-  # an approach whose straight line the block or the table blocks aims at the corners of
-  # a free path of the arm round it (RRT-Connect, block still). Measured on seeds never
-  # used in development (200-247 and 300-347, 30 s, side by side, every plan passing
-  # strat check): 96/96 both, median 1.66 s against 2.12 s, geometric mean 1.90 s
-  # against 2.10 s; on seeds 0-47 median 2.38 s against 1.62 s, geometric mean 2.08 s
-  # against 2.07 s (docs/planner.md: those seeds chose the planner's other settings)
-  approach_paths: true
   # most growths push the block along its guide (measured: 0.9 solved 24/24 of a
   # 24-seed 20 s scratch bench, 0.7 23/24, 1.0 20/24)
   object_focus: 0.9
