@@ -447,7 +447,9 @@ def test_only_the_first_50_violations_are_kept(tmp_path: Path) -> None:
 # --- every plan in results/ ------------------------------------------------------------------
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
-RESULT_PLANS = sorted(RESULTS.glob("*/plans/*.json"))
+# the bench's folder and its held-out seeds' (`results/heldout/`, a results folder of its own)
+RESULT_DIRS = [RESULTS, RESULTS / "heldout"]
+RESULT_PLANS = sorted(p for d in RESULT_DIRS for p in d.glob("*/plans/*.json"))
 # Plans in results/ known not to check, with the one violation each has: none today (the
 # T-block's plans, not committed, are checked too where `strat bench` wrote them).
 KNOWN_VIOLATIONS: dict[str, str] = {}
@@ -459,7 +461,7 @@ KNOWN_BAD_TASKS: dict[str, str] = {}
 
 
 def _result_param(path: Path) -> object:
-    task = path.relative_to(RESULTS).parts[0]
+    task = path.parents[1].name
     if task in KNOWN_BAD_TASKS:
         return pytest.param(path, marks=pytest.mark.xfail(reason=KNOWN_BAD_TASKS[task]))
     return path
@@ -489,13 +491,13 @@ def test_every_plan_in_results_checks(path: Path) -> None:
 def test_results_keep_the_plan_of_every_trial_with_its_model() -> None:
     # what the test above checks is every plan a benchmark wrote, not a subset
     assert RESULT_PLANS, f"no plans under {RESULTS}"
-    for trials in sorted(RESULTS.glob("*/trials.jsonl")):
+    for trials in sorted(t for d in RESULT_DIRS for t in d.glob("*/trials.jsonl")):
         if not (trials.parent / "plans").is_dir():
             continue  # plans not kept here (the T-block's are not committed)
         for line in trials.read_text().splitlines():
             record = json.loads(line)
             if record.get("plan"):
-                path = RESULTS / str(record["plan"])
+                path = trials.parents[1] / str(record["plan"])
                 assert path in RESULT_PLANS, f"{trials}: seed {record['seed']}: no {path}"
     for path in RESULT_PLANS:
         assert plan_model_path(load_plan(path), path).is_file(), f"{path}: its model is missing"
