@@ -32,6 +32,11 @@ def _norm(v: np.ndarray) -> float:
     return math.sqrt(float(v @ v))
 
 
+def _wnorm(v: np.ndarray, w: np.ndarray) -> float:
+    """Weighted Euclidean norm sqrt(sum w v^2) of a small vector, by a dot product."""
+    return math.sqrt(float(v @ (w * v)))
+
+
 @dataclass(frozen=True)
 class Reach:
     """Where a robot body can be: its frame at sampled robot configurations."""
@@ -398,8 +403,7 @@ class StratifiedSpace:
     def norm(self, dq: np.ndarray) -> float:
         """Weighted length of a tangent vector over the planned coordinates."""
         c = self.all_cols
-        x = dq[c]
-        return math.sqrt(float(x @ (self.weights[c] * x)))
+        return _wnorm(dq[c], self.weights[c])
 
     def length(self, dq: np.ndarray) -> float:
         """Ambient (unweighted) length of a tangent vector over the planned coordinates."""
@@ -1164,7 +1168,7 @@ class StratifiedSpace:
         w = self.weights[cols]
         for _ in range(2):
             # held: a surface the step (at its length) would bring nearer than slide_gap
-            nrm = math.sqrt(float(d @ (w * d)))
+            nrm = _wnorm(d, w)
             scale = min(1.0, self.cfg.step / nrm) if nrm > 0.0 else 1.0
             added = [
                 j
@@ -1206,8 +1210,7 @@ class StratifiedSpace:
         d = self.difference(q, target)
         if drive_object:
             c = self.object_cols
-            x = d[c]
-            return math.sqrt(float(x @ (self.weights[c] * x)))
+            return _wnorm(d[c], self.weights[c])
         return self.norm(d)
 
     # ------------------------------------------------------------------ cone
@@ -1293,7 +1296,7 @@ class StratifiedSpace:
         ob = self.object_cols
         w = self.weights[ob]
         want = delta[oc]
-        size = math.sqrt(float(want @ (w * want)))
+        size = _wnorm(want, w)
         if size < 1e-12:
             return None
         # obstacles within a few tolerances that only the object's motion can close
