@@ -181,6 +181,8 @@ class _Eval:
     fromto: np.ndarray  # (npairs, 6) witness points of the argmin geom pair (world) [m]
     xpos: np.ndarray  # (nbody, 3)
     xmat: np.ndarray  # (nbody, 9)
+    geom_xpos: np.ndarray  # (ngeom, 3)
+    geom_xmat: np.ndarray  # (ngeom, 9)
 
 
 class _Checker:
@@ -198,6 +200,9 @@ class _Checker:
         self.by_name: dict[str, _Pair] = {}
         self.passive_dofs = np.zeros(0, dtype=int)
         self.locked: list[tuple[str, int, float]] = []  # (joint name, qpos address, value)
+        # keep_face pairs: pair name -> its object side's box faces (geom, axis, sign, plane)
+        self.faces: dict[str, list[tuple[int, int, float, int]]] = {}
+        self.on_faces: dict[str, int] = {}  # planes a held keep_face contact has kept so far
 
     def bad(self, message: str) -> None:
         self.count += 1
@@ -299,6 +304,44 @@ class _Checker:
             )
             self.pairs.append(pair)
             self.by_name[rec.name] = pair
+            if rec.keep_face:
+                self._resolve_faces(pair)
+
+    def _resolve_faces(self, pair: _Pair) -> None:
+        """The faces of a keep_face pair's object-side boxes; coplanar faces (in the body's
+        frame, at the model's reference pose) are one plane, one id."""
+        m, d = self.m, self.d
+        name = pair.rec.name
+        if pair.object_side == 0:
+            self.bad(f"pair '{name}' keeps its face, but neither of its bodies is passive")
+            return
+        body = pair.body2 if pair.object_side == 2 else pair.body1
+        geoms = sorted({b if pair.object_side == 2 else a for a, b in pair.geoms})
+        d.qpos[:] = m.qpos0
+        mujoco.mj_kinematics(m, d)
+        rb = d.xmat[body].reshape(3, 3)
+        planes: list[tuple[np.ndarray, float]] = []
+        faces: list[tuple[int, int, float, int]] = []
+        for g in geoms:
+            if int(m.geom_type[g]) != int(mujoco.mjtGeom.mjGEOM_BOX):
+                self.bad(f"pair '{name}' keeps its face, but its object geom {g} is not a box")
+                return
+            rg = d.geom_xmat[g].reshape(3, 3)
+            for axis in range(3):
+                for sign in (1.0, -1.0):
+                    n_body = rb.T @ (sign * rg[:, axis])
+                    centre = rb.T @ (d.geom_xpos[g] - d.xpos[body])
+                    off = float(n_body @ centre) + float(m.geom_size[g, axis])
+                    ids = [
+                        t
+                        for t, (n2, o2) in enumerate(planes)
+                        if float(n_body @ n2) > 1.0 - 1e-9 and abs(off - o2) < 1e-9
+                    ]
+                    if not ids:
+                        ids = [len(planes)]
+                        planes.append((n_body, off))
+                    faces.append((g, axis, sign, ids[0]))
+        self.faces[name] = faces
 
     # --- evaluation ----------------------------------------------------------------------
 
@@ -318,7 +361,14 @@ class _Checker:
                     fromto[i] = scratch
         if len(self.pairs):
             self.max_pen = max(self.max_pen, float(-phi.min()))
-        return _Eval(phi=phi, fromto=fromto, xpos=d.xpos.copy(), xmat=d.xmat.copy())
+        return _Eval(
+            phi=phi,
+            fromto=fromto,
+            xpos=d.xpos.copy(),
+            xmat=d.xmat.copy(),
+            geom_xpos=d.geom_xpos.copy(),
+            geom_xmat=d.geom_xmat.copy(),
+        )
 
     # --- 1. configurations ---------------------------------------------------------------
 
@@ -413,6 +463,45 @@ class _Checker:
                     f"waypoint {k}: pair '{name}' is not listed active but its gap {_g(phi)} m "
                     f"<= contact_tol = {_g(self.tol)} m"
                 )
+
+    def _check_faces(self, k: int, active: list[str], ev: _Eval | None) -> None:
+        """A held keep_face contact's object point stays on a face it was on when made: the
+        planes its witness point lies on (within contact_tol), intersected over the
+        waypoints it is held, never run out."""
+        listed = set(active)
+        kept: dict[str, int] = {}
+        for name, faces in self.faces.items():
+            if name not in listed or ev is None:
+                continue
+            pair = self.by_name[name]
+            i = self.pairs.index(pair)
+            p = ev.fromto[i, 3:] if pair.object_side == 2 else ev.fromto[i, :3]
+            on = 0
+            for g, axis, sign, plane in faces:
+                local = ev.geom_xmat[g].reshape(3, 3).T @ (p - ev.geom_xpos[g])
+                half = self.m.geom_size[g]
+                rest = [a for a in range(3) if a != axis]
+                if abs(sign * local[axis] - half[axis]) <= self.tol and all(
+                    abs(local[a]) <= half[a] + self.tol for a in rest
+                ):
+                    on |= 1 << plane
+            before = self.on_faces.get(name)
+            now = on if before is None else before & on
+            if now == 0:
+                if before is None:
+                    self.bad(
+                        f"waypoint {k}: pair '{name}' is held but its point on the object lies "
+                        f"on none of its faces"
+                    )
+                else:
+                    self.bad(
+                        f"waypoints {k - 1}-{k}: pair '{name}' keeps its face, but its contact "
+                        f"moves onto another face of the object while held (a face change "
+                        f"must break the contact and make it again)"
+                    )
+                now = on
+            kept[name] = now
+        self.on_faces = kept
 
     def _world(self, ev: _Eval, body: int, local: Sequence[float]) -> np.ndarray:
         return ev.xpos[body] + ev.xmat[body].reshape(3, 3) @ np.asarray(local, dtype=float)
@@ -623,6 +712,7 @@ class _Checker:
                 self._check_gaps(f"waypoint {k}", ev, waypoint=True)  # 2.
             self._check_labels(k, wp.active, ev)  # 3.
             self._check_anchors(k, wp.active, wp.anchors, ev)  # 6.
+            self._check_faces(k, wp.active, ev)  # 10.
             if qpos is not None and ev is not None:
                 if prev is not None:
                     q0, e0 = prev

@@ -54,17 +54,20 @@ STATUSES = ("solved", "time_limit", "node_limit", "failed")
 # --- reading JSON values with the dotted key in every message ------------------------------
 
 
-def _object(value: Any, where: str, keys: Sequence[str]) -> Mapping[str, Any]:
-    """Check `value` is a JSON object holding exactly `keys`."""
+def _object(
+    value: Any, where: str, keys: Sequence[str], optional: Sequence[str] = ()
+) -> Mapping[str, Any]:
+    """Check `value` is a JSON object holding exactly `keys`, and maybe some of `optional`."""
     if not isinstance(value, Mapping):
         raise PlanError(f"'{where}' must be an object, got {type(value).__name__}")
     missing = [k for k in keys if k not in value]
     if missing:
         raise PlanError(f"missing key '{_join(where, missing[0])}'")
-    unknown = sorted(str(k) for k in value if k not in keys)
+    unknown = sorted(str(k) for k in value if k not in keys and k not in optional)
     if unknown:
         raise PlanError(
-            f"unknown key '{_join(where, unknown[0])}'; keys there are: {', '.join(keys)}"
+            f"unknown key '{_join(where, unknown[0])}'; keys there are: "
+            f"{', '.join((*keys, *optional))}"
         )
     return value
 
@@ -191,6 +194,8 @@ class PairRecord:
         cone_deg: Half-angle of the contact cone [deg]; 90 means "push, never pull".
         support: True if the pair counts toward the minimum-contact rule.
         filtered: True if the task chose the geoms rather than taking all collision geoms.
+        keep_face: True if a held contact stays on one face of the object's boxes (a plan
+            without the key reads as False).
     """
 
     name: str
@@ -205,11 +210,13 @@ class PairRecord:
     cone_deg: float = 90.0
     support: bool = False
     filtered: bool = False
+    keep_face: bool = False
 
     _KEYS = (
         "name", "body1", "body2", "geoms1", "geoms2", "geom_ids1", "geom_ids2",
         "contact", "stick", "cone_deg", "support", "filtered",
     )  # fmt: skip
+    _OPTIONAL = ("keep_face",)
 
     @classmethod
     def from_spec(cls, spec: PairSpec) -> Self:
@@ -227,6 +234,7 @@ class PairRecord:
             cone_deg=float(spec.cone_deg),
             support=bool(spec.support),
             filtered=bool(spec.filtered),
+            keep_face=bool(spec.keep_face),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -244,12 +252,13 @@ class PairRecord:
             "cone_deg": float(self.cone_deg),
             "support": bool(self.support),
             "filtered": bool(self.filtered),
+            "keep_face": bool(self.keep_face),
         }
 
     @classmethod
     def from_dict(cls, d: Any, where: str = "pair") -> Self:
         """Read a pair; raises PlanError naming the offending key."""
-        d = _object(d, where, cls._KEYS)
+        d = _object(d, where, cls._KEYS, cls._OPTIONAL)
         return cls(
             name=_str(d["name"], _join(where, "name")),
             body1=_str(d["body1"], _join(where, "body1")),
@@ -263,6 +272,7 @@ class PairRecord:
             cone_deg=_float(d["cone_deg"], _join(where, "cone_deg")),
             support=_bool(d["support"], _join(where, "support")),
             filtered=_bool(d["filtered"], _join(where, "filtered")),
+            keep_face=_bool(d.get("keep_face", False), _join(where, "keep_face")),
         )
 
 

@@ -57,6 +57,7 @@ class PairSpec:
     cone_deg: float = 90.0  # half-angle of the contact cone; 90 means "push, never pull"
     support: bool = False  # counts toward the minimum-contact rule
     filtered: bool = False  # geoms were filtered by the task
+    keep_face: bool = False  # a held contact stays on one face of the object's boxes
 
 
 @dataclass(frozen=True)
@@ -566,9 +567,11 @@ def _side_geoms(
 
 def _resolve_pairs(
     r: _Resolver, entries: Sequence[Pair]
-) -> tuple[list[PairSpec], dict[str, list[int]]]:
-    """Expands the `pairs:` entries into PairSpecs; also maps entry names to pair indices."""
+) -> tuple[list[PairSpec], dict[str, list[int]], list[int]]:
+    """Expands the `pairs:` entries into PairSpecs; also maps entry names to pair indices
+    and gives each pair the index of its entry."""
     pairs: list[PairSpec] = []
+    origin: list[int] = []
     by_bodies: dict[frozenset[int], int] = {}  # unordered body pair -> entry index
     by_name: dict[str, int] = {}  # pair name -> entry index
     entry_pairs: dict[str, list[int]] = {}
@@ -619,6 +622,7 @@ def _resolve_pairs(
             by_name[name] = i
             contact = entry.kind == "contact"
             indices.append(len(pairs))
+            origin.append(i)
             pairs.append(
                 PairSpec(
                     name=name,
@@ -634,12 +638,46 @@ def _resolve_pairs(
                     stick=entry.stick and contact,
                     cone_deg=entry.cone_deg if contact else 90.0,
                     support=entry.support and contact,
+                    keep_face=entry.keep_face and contact,
                     filtered=entry.geoms1 is not None or entry.geoms2 is not None,
                 )
             )
         if entry.name is not None:
             entry_pairs[entry.name] = indices
-    return pairs, entry_pairs
+    return pairs, entry_pairs, origin
+
+
+def _check_faces(
+    r: _Resolver, pairs: Sequence[PairSpec], origin: Sequence[int], passive: Sequence[str]
+) -> None:
+    """A `keep_face` pair needs an object side (a body its passive joints move) whose geoms
+    of the pair are all boxes: the faces a contact keeps are those boxes' faces."""
+    m = r.model
+    moved: set[int] = set()
+    for name in passive:
+        moved.add(int(m.jnt_bodyid[r.joint(name, "passive")]))
+    for b in range(1, m.nbody):  # parents come before their children
+        if int(m.body_parentid[b]) in moved:
+            moved.add(b)
+    for p, i in zip(pairs, origin, strict=True):
+        if not p.keep_face:
+            continue
+        key = f"pairs[{i}].keep_face"
+        side = 2 if p.body2_id in moved else 1 if p.body1_id in moved else 0
+        if side == 0:
+            raise _fail(
+                r.where(key),
+                f"expected a pair with a passive object, found neither {p.body1!r} nor "
+                f"{p.body2!r} moved by the passive joints",
+            )
+        body, geoms = (p.body2, p.geom_ids2) if side == 2 else (p.body1, p.geom_ids1)
+        others = [g for g in geoms if int(m.geom_type[g]) != mujoco.mjtGeom.mjGEOM_BOX]
+        if others:
+            raise _fail(
+                r.where(key),
+                f"expected box geoms on the object side (their faces are what a contact "
+                f"keeps), found {r.geom_names[others[0]]!r} on body {body!r}, which is not a box",
+            )
 
 
 def _resolve_locks(r: _Resolver, lock: Mapping[str, float]) -> tuple[dict[str, float], np.ndarray]:
@@ -856,7 +894,8 @@ def build_scene(task: Task, task_path: str | os.PathLike[str]) -> Scene:
     r = _Resolver(model, file)
     locked, locked_dofs = _resolve_locks(r, task.lock)
     passive, passive_dofs = _resolve_passive(r, task.passive, task.lock)
-    pairs, entry_pairs = _resolve_pairs(r, task.pairs)
+    pairs, entry_pairs, origin = _resolve_pairs(r, task.pairs)
+    _check_faces(r, pairs, origin, passive)
     support = [p.name for p in pairs if p.support]
     if passive and task.min_contacts > len(support):
         raise _fail(

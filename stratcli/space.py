@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 from stratcli.distance import Geometry
+from stratcli.faces import BoxFaces, box_faces, face_mask
 from stratcli.goal import Goal
 from stratcli.projection import Projection, Projector
 from stratcli.scene import Scene
@@ -208,6 +209,16 @@ class StratifiedSpace:
         self._fixed_geo = (
             Geometry(m, fixed, cutoff=2.0 * cfg.guide_clearance + 0.01) if fixed else None
         )
+        # pairs whose held contact keeps one face of the object's boxes: each one's faces
+        # and the body they are on
+        self._keep_face: dict[int, tuple[int, BoxFaces]] = {}
+        for i, p in enumerate(scene.pairs):
+            if p.keep_face and self.object_side[i]:
+                side = int(self.object_side[i])
+                body, geoms = (p.body2_id, p.geom_ids2) if side == 2 else (p.body1_id, p.geom_ids1)
+                faces = box_faces(m, list(geoms))
+                if faces is not None:
+                    self._keep_face[i] = (int(body), faces)
         self.proj.object_col_mask = self._is_object_col.copy()
         self.proj.robot_pairs = self.robot_pair.copy()
         self._jac = np.zeros((3, self.nv))
@@ -774,7 +785,36 @@ class StratifiedSpace:
         active: set[int] = set()
         self.proj.join(phi, active)
         anchors = self.proj.record_anchors(active, ())
-        return State(q.copy(), tuple(sorted(active)), anchors)
+        key = tuple(sorted(active))
+        return State(q.copy(), key, anchors, self.faces_kept((), key) or ())
+
+    def faces_kept(
+        self, before: tuple[tuple[int, int], ...], active: tuple[int, ...] | list[int]
+    ) -> tuple[tuple[int, int], ...] | None:
+        """The faces each held keep_face pair of `active` has stayed on, at the geometry's
+        current configuration: the faces its object point lies on now, intersected with
+        those of `before` where it was held already. None when one has run out (the
+        contact has moved onto another face: that is a break and a make)."""
+        if not self._keep_face:
+            return ()
+        old = dict(before)
+        out: list[tuple[int, int]] = []
+        geo = self.geo
+        for i in active:
+            kept = self._keep_face.get(i)
+            if kept is None:
+                continue
+            body, faces = kept
+            p1, p2, _n = geo.witness(i)
+            on = face_mask(
+                faces, geo.to_local(body, p2 if self.object_side[i] == 2 else p1), self.contact_tol
+            )
+            if i in old:
+                on &= old[i]
+            if on == 0:
+                return None
+            out.append((i, on))
+        return tuple(out)
 
     def gaps(self, q: np.ndarray) -> np.ndarray:
         """Every pair's phi at q, a copy."""
@@ -803,21 +843,38 @@ class StratifiedSpace:
         )
         if not pr.converged:
             return Segment((), "projection")
-        wps = self._relabel_path(pr.path[:-1], pr.anchors, "make")
-        final = Waypoint(State(pr.q, pr.active, pr.anchors), "make")
+        relabelled = self._relabel_path(pr.path[:-1], pr.anchors, "make", state.faces)
+        if relabelled is None:
+            return Segment((), "face")
+        wps, faces = relabelled
+        self.proj.evaluate(pr.q)
+        faces = self.faces_kept(faces, pr.active)
+        if faces is None:
+            return Segment((), "face")
+        final = Waypoint(State(pr.q, pr.active, pr.anchors, faces), "make")
         return Segment(wps + (final,), "contact")
 
     def _relabel_path(
-        self, path: tuple[np.ndarray, ...], held: tuple[Anchor, ...], move: str
-    ) -> tuple[Waypoint, ...]:
+        self,
+        path: tuple[np.ndarray, ...],
+        held: tuple[Anchor, ...],
+        move: str,
+        faces: tuple[tuple[int, int], ...],
+    ) -> tuple[tuple[Waypoint, ...], tuple[tuple[int, int], ...]] | None:
         """Waypoints for intermediate iterates, each labelled by its own active set; a
-        sticking contact carries the anchor it was pinned by (recorded where it closed)."""
+        sticking contact carries the anchor it was pinned by (recorded where it closed),
+        a contact that keeps its face the faces it has kept from `faces` on (None where
+        one moves onto another face); also the faces kept at the last iterate."""
         out = []
         for q in path:
             s = self.state_at(q)
             anchors = tuple(a for a in held if a.pair in s.active)
-            out.append(Waypoint(State(q, s.active, anchors), move))
-        return tuple(out)
+            kept = self.faces_kept(faces, s.active)
+            if kept is None:
+                return None
+            faces = kept
+            out.append(Waypoint(State(q, s.active, anchors, faces), move))
+        return tuple(out), faces
 
     def break_contact(self, state: State, pair: int) -> Segment:
         """Open the gap of `pair` while holding the other contacts, object held still."""
@@ -832,6 +889,7 @@ class StratifiedSpace:
         goal_gap = 3.0 * self.contact_tol
         wps: list[Waypoint] = []
         opened = False  # the pair's gap has been above contact_tol on the way
+        faces = state.faces
         for _ in range(20):
             g = self.geo.gradient(pair)[cols]
             rows = stack_rows(self.geo, rest, anchors, cols, self.offset)
@@ -874,6 +932,7 @@ class StratifiedSpace:
             # each midpoint labelled by its own gap; a contact that touches again once it
             # has opened is no break (a plan labelled it apart at 0.75 mm): end before it
             step_wps = []
+            step_faces = faces
             for qm in mids:
                 gap = self.proj.evaluate(qm)[pair]
                 if opened and gap <= self.contact_tol:
@@ -888,26 +947,36 @@ class StratifiedSpace:
                 opened = opened or not held
                 lab = tuple(sorted(set(rest) | ({pair} if held else set())))
                 anc = anchors + tuple(a for a in state.anchors if a.pair == pair and held)
-                step_wps.append(Waypoint(State(qm, lab, anc), "break"))
+                kept = self.faces_kept(step_faces, lab)
+                if kept is None:
+                    self.proj.evaluate(q)
+                    return Segment(tuple(wps), "face")
+                step_faces = kept
+                step_wps.append(Waypoint(State(qm, lab, anc, step_faces), "break"))
             phi_end = self.proj.evaluate(pr.q)
             if phi_end[pair] <= self.contact_tol and (
                 opened or (pin is not None and self._pin_apart(pin))
             ):
                 self.proj.evaluate(q)
                 return Segment(tuple(wps), "midpoint")
+            act = set(pr.active)
+            if phi_end[pair] > self.contact_tol:
+                act.discard(pair)
+            else:
+                act.add(pair)
+            kept = self.faces_kept(step_faces, tuple(sorted(act)))
+            if kept is None:
+                self.proj.evaluate(q)
+                return Segment(tuple(wps), "face")
+            faces = kept
+            opened = opened or pair not in act
             wps.extend(step_wps)
             q = pr.q
             phi = phi_end
-            act = set(pr.active)
-            if phi[pair] > self.contact_tol:
-                act.discard(pair)
-                opened = True
-            else:
-                act.add(pair)
             anchors_now = tuple(a for a in pr.anchors if a.pair in act) + tuple(
                 a for a in state.anchors if a.pair == pair and pair in act
             )
-            wps.append(Waypoint(State(q.copy(), tuple(sorted(act)), anchors_now), "break"))
+            wps.append(Waypoint(State(q.copy(), tuple(sorted(act)), anchors_now, faces), "break"))
             if pair not in act and phi[pair] >= goal_gap:
                 return Segment(tuple(wps), "broken")
         return Segment(tuple(wps), "stuck")
@@ -985,6 +1054,7 @@ class StratifiedSpace:
             slide_avoid = glide if avoid is None else glide | avoid
         q = state.q.copy()
         phi = self.proj.evaluate(q)
+        faces = state.faces
         wps: list[Waypoint] = []
         dist = self._steer_dist(q, target, drive_object)
         for _ in range(max_steps):
@@ -1057,7 +1127,25 @@ class StratifiedSpace:
             )
             if mids is None:
                 return Segment(tuple(wps), "midpoint")
-            phi = self.proj.evaluate(pr.q)
+            # a contact that keeps its face: checked at the midpoints and the step's end
+            mid_faces = [faces] * len(mids)
+            if self._keep_face and any(i in self._keep_face for i in (*active, *pr.active)):
+                chain = faces
+                for k, qm in enumerate(mids):
+                    self.proj.evaluate(qm)
+                    got = self.faces_kept(chain, active)
+                    if got is None:
+                        self.proj.evaluate(q)
+                        return Segment(tuple(wps), "face")
+                    chain = mid_faces[k] = got
+                phi = self.proj.evaluate(pr.q)
+                kept = self.faces_kept(chain, pr.active)
+                if kept is None:
+                    self.proj.evaluate(q)
+                    return Segment(tuple(wps), "face")
+            else:
+                phi = self.proj.evaluate(pr.q)
+                kept = faces
             if points and not self._cone_finite_ok(points):
                 self.proj.evaluate(q)
                 return Segment(tuple(wps), "cone")
@@ -1066,8 +1154,12 @@ class StratifiedSpace:
                 return Segment(tuple(wps), "cone")
             q, dist = pr.q, new_dist
             ev = "make" if len(pr.active) > len(active) else move
-            wps.extend(Waypoint(State(qm, active, anchors), move) for qm in mids)
-            wps.append(Waypoint(State(q.copy(), pr.active, pr.anchors), ev))
+            wps.extend(
+                Waypoint(State(qm, active, anchors, f), move)
+                for qm, f in zip(mids, mid_faces, strict=True)
+            )
+            faces = kept
+            wps.append(Waypoint(State(q.copy(), pr.active, pr.anchors, faces), ev))
             if pr.active != active:
                 return Segment(tuple(wps), "contact")
         return Segment(tuple(wps), "steps")

@@ -33,11 +33,14 @@ class State:
     """A point of the stratified space: configuration, active set and sticking anchors.
 
     Two states with the same active set but different anchors lie on different leaves.
+    `faces` holds, for each held pair that keeps its face, the bit mask of the object's
+    face planes its contact has stayed on since it was made (`stratcli.faces`).
     """
 
     q: np.ndarray  # (nq,) a copy, never a view of MjData
     active: tuple[int, ...]  # sorted pair indices
     anchors: tuple[Anchor, ...] = field(default=())
+    faces: tuple[tuple[int, int], ...] = field(default=())  # (pair, plane mask)
 
     def anchor_of(self, pair: int) -> Anchor | None:
         """The anchor of a sticking pair held in this state, if any."""

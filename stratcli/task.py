@@ -168,11 +168,16 @@ class Pair(_Section):
     stick: bool = Field(False, description="sticking contact (contact only)")
     cone_deg: float = Field(90.0, gt=0, le=90, description="contact cone half-angle [deg]")
     support: bool = Field(False, description="counts toward min_contacts (contact only)")
+    keep_face: bool = Field(
+        False,
+        description="a held contact stays on one face of the object's boxes; another face "
+        "is a break and a make (contact only)",
+    )
 
     @model_validator(mode="after")
     def _contact_only(self) -> Pair:
         if self.kind == "apart":
-            for key in ("stick", "cone_deg", "support"):
+            for key in ("stick", "cone_deg", "support", "keep_face"):
                 if key in self.model_fields_set:
                     raise _rule("only allowed with kind: contact, found kind: apart", key)
         return self

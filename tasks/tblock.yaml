@@ -16,6 +16,11 @@ pairs:
     body2: tblock
     cone_deg: 45
     support: true
+    # keep_face: true would hold each contact on one face of the T (a move onto another
+    # face is a break and a make). Not set: measured on seeds 2000-2047 (30 s, scratch
+    # runs, every plan passing strat check), 48/48 both, median 2.20 s against 1.80 s,
+    # geometric mean 2.15 s against 1.61 s, and 4 plans still break nothing against 6
+    # (one face pushes the T all the way, round the right end of obstacle_a)
   - {name: push_hand, body1: hand, body2: tblock, cone_deg: 45, support: true}
   - {name: push_finger, body1: "*_finger", body2: tblock, cone_deg: 45, support: true}
   # the arm never hits the table or the obstacles; the block never passes through them

@@ -526,3 +526,60 @@ def test_effective_normal_drops_what_finite_differences_leave_of_a_fixed_centre(
         effective_normal(Jp, np.array([0.6, 0.0, 0.8])), [0.6, 0, 0], atol=1e-12
     )
     np.testing.assert_allclose(effective_normal(np.eye(3), n), n, atol=1e-12)
+
+
+# --- a contact that keeps its face -----------------------------------------------------------
+
+
+def corner_plan(*, keep_face: bool, onto_next_face: bool) -> Plan:
+    """Touch the block's -x face, slide to its corner (-0.05, 0.025), roll round it at
+    0.0155 from the corner (30 degree steps, so no midpoint cuts it) and, with
+    `onto_next_face`, slide on along the +y face; the block stays put."""
+    r = 0.0155
+    arc = [
+        [-0.05 - r * math.cos(math.radians(a)), 0.025 + r * math.sin(math.radians(a))]
+        for a in (0, 30, 60, 90)
+    ]
+    path = [[-0.0655, 0.0], *arc] + ([[-0.03, 0.025 + r]] if onto_next_face else [])
+    waypoints = [wp([-0.2, 0.0, 0.0, 0.0, 0.0], [], "start")]
+    waypoints += [
+        wp([x, y, 0.0, 0.0, 0.0], ["push"], "make" if k == 0 else "within")
+        for k, (x, y) in enumerate(path)
+    ]
+    x, y = path[-1]
+    waypoints.append(wp([x, y + 0.05, 0.0, 0.0, 0.0], [], "break"))
+    return make_plan(
+        waypoints,
+        [record(PUSH, "push", "pusher", "block", support=True, keep_face=keep_face)],
+        GoalRecord(),
+        passive_joints=["bx", "by", "byaw"],
+        min_contacts=1,
+    )
+
+
+def test_a_contact_may_pivot_on_the_corner_of_the_face_it_keeps(tmp_path: Path) -> None:
+    report = run(tmp_path, corner_plan(keep_face=True, onto_next_face=False), PUSH)
+    assert report.ok, report.violations
+
+
+@pytest.mark.parametrize("keep_face", [True, False])
+def test_a_contact_that_keeps_its_face_may_not_slide_onto_the_next(
+    tmp_path: Path, keep_face: bool
+) -> None:
+    report = run(tmp_path, corner_plan(keep_face=keep_face, onto_next_face=True), PUSH)
+    if keep_face:
+        only(report, "waypoints 5-6: pair 'push' keeps its face", "onto another face")
+    else:
+        assert report.ok, report.violations
+
+
+def test_a_plan_without_keep_face_reads_as_not_keeping_it(tmp_path: Path) -> None:
+    plan = corner_plan(keep_face=True, onto_next_face=True)
+    path = tmp_path / "plans" / "plan.json"
+    save_plan(plan, path, PUSH)
+    data = json.loads(path.read_text())
+    for pair in data["pairs"]:
+        assert pair.pop("keep_face") is True
+    path.write_text(json.dumps(data))
+    assert load_plan(path).pairs[0].keep_face is False
+    assert check_plan(path).ok

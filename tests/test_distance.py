@@ -8,12 +8,17 @@ of penetration.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pytest
 
 from stratcli.distance import Geometry
+from stratcli.faces import box_faces, face_mask
 from stratcli.scene import PairSpec
+
+TASKS = Path(__file__).resolve().parent.parent / "tasks"
 
 # A table (box, top face at z = 0); a two-link hinge arm with a sphere tip; a slide pusher
 # (x, z slides and a hinge about a tilted axis) carrying a tilted capsule; a cube on a
@@ -541,3 +546,28 @@ def test_min_gap_is_the_smallest_distance_capped_at_the_cutoff(clusters: mujoco.
         assert gap == pytest.approx(min(true, 0.02), abs=1e-12)
         below += true < 0.02
     assert 10 < below < 190  # both sides of the cut-off were seen
+
+
+def test_box_faces_of_a_t_share_the_planes_its_boxes_share() -> None:
+    """The T-block's bar and stem: 12 faces, 10 planes (top and bottom are one each); a
+    point on a face lies on its plane alone, on an edge on two, at a corner on three."""
+    m = mujoco.MjModel.from_xml_path(str(TASKS / "tblock.xml"))
+    body = m.body("tblock").id
+    geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] == body]
+    faces = box_faces(m, geoms)
+    assert faces is not None and faces.planes == 10
+    bits = lambda x, y, z: bin(face_mask(faces, np.array([x, y, z]), 1e-3)).count("1")  # noqa: E731
+    # bar: 0.1 x 0.025 x 0.02 about (0, 0.05); stem: 0.025 x 0.075 x 0.02 about (0, -0.05)
+    assert bits(0.0, 0.075, 0.0) == 1  # the bar's far face
+    assert bits(0.1, 0.075, 0.0) == 2  # its far edge
+    assert bits(0.1, 0.075, 0.02) == 3  # a corner
+    assert bits(0.05, 0.025, 0.0) == 1  # the bar's underside, beside the stem
+    # the inner corner: the underside, the stem's side and the stem's end under the bar
+    # (a face inside the T, which a contact reaches only at its edges)
+    assert bits(0.025, 0.025, 0.0) == 3
+    assert bits(0.0, 0.0, 0.02) == 1  # the top, above the seam of the two boxes
+    assert bits(0.0, 0.0, 0.0) == 0  # inside
+    assert face_mask(faces, np.array([0.0, 0.075, 0.0]), 1e-3) != face_mask(
+        faces, np.array([0.1, 0.05, 0.0]), 1e-3
+    )
+    assert box_faces(m, []) is None

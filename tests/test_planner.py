@@ -312,3 +312,38 @@ def test_a_touch_whose_every_start_is_sunk_places_nothing(
         planner._add(-1, (Waypoint(space.state_at(q), "start"),))
         planner._touch_and_push(0, target)
     assert (drawn == 0) if sunk else (drawn > 0)
+
+
+@pytest.mark.parametrize("keep_face", [True, False])
+def test_a_contact_that_keeps_its_face_stops_at_the_corner(keep_face: bool) -> None:
+    """The pusher on the block's -x face, sliding (block held) toward a point above its +y
+    face: with keep_face the move ends "face" at the corner, every waypoint's contact on
+    the -x face; without it the pusher goes round the corner onto the +y face."""
+    scene = load_scene(TASKS / "planar_push.yaml")
+    pairs = [dataclasses.replace(p, stick=False, keep_face=keep_face) for p in scene.pairs]
+    space = StratifiedSpace(dataclasses.replace(scene, pairs=pairs))
+    m = space.model
+    (push,) = [i for i, p in enumerate(pairs) if p.support]
+    q = space.start_q.copy()
+    for name, value in [("pusher_x", -0.0655), ("pusher_y", 0.0), ("block_x", 0.0),
+                        ("block_y", 0.0), ("block_yaw", 0.0)]:  # fmt: skip
+        q[m.joint(name).qposadr[0]] = value
+    state = space.state_at(q)
+    assert state.active == (push,)
+    assert state.faces == ((push, state.faces[0][1]),) if keep_face else state.faces == ()
+    target = q.copy()
+    target[m.joint("pusher_x").qposadr[0]] = 0.0
+    target[m.joint("pusher_y").qposadr[0]] = 0.08
+    seg = space.within(state, target, max_steps=200, object_free=False)
+    assert seg.waypoints
+    xs = []  # the x of the contact's point on the block
+    for w in seg.waypoints:
+        space.gaps(w.state.q)
+        p1, p2, _n = space.geo.witness(push)
+        xs.append(float(p2[0]))
+    if keep_face:
+        assert seg.end == "face"
+        assert max(xs) <= -0.05 + 1e-3  # the witness never leaves the -x face plane
+    else:
+        assert seg.end != "face"
+        assert max(xs) > -0.04  # along the +y face

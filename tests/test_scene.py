@@ -392,6 +392,25 @@ def test_same_body_pair_twice_names_both_entries() -> None:
     assert "in both pairs[1] and pairs[3]" in message
 
 
+def test_keep_face_needs_a_passive_box(tmp_path: Path) -> None:
+    data = example()
+    data["pairs"][0]["keep_face"] = True
+    assert build(data).pairs[0].keep_face  # the pusher against the block: a passive box
+    xml = (TASKS / "planar_push.xml").read_text()
+    box = 'name="block" type="box" size="0.05 0.025 0.025"'
+    assert box in xml
+    (tmp_path / "planar_push.xml").write_text(
+        xml.replace(box, 'name="block" type="sphere" size="0.03"')
+    )
+    message = task_error(data, tmp_path)
+    assert "pairs[0].keep_face: expected box geoms on the object side" in message
+    assert "found 'block' on body 'block', which is not a box" in message
+    data = example("point2d")
+    (i,) = [k for k, p in enumerate(data["pairs"]) if p.get("kind", "contact") == "contact"][:1]
+    data["pairs"][i]["keep_face"] = True
+    assert f"pairs[{i}].keep_face: expected a pair with a passive object" in task_error(data)
+
+
 def test_pair_name_twice() -> None:
     data = example()
     data["pairs"][1]["name"] = "push"

@@ -301,7 +301,7 @@ def test_attach_site_or_body() -> None:
     )
 
 
-@pytest.mark.parametrize("key", ["stick", "cone_deg", "support"])
+@pytest.mark.parametrize("key", ["stick", "cone_deg", "support", "keep_face"])
 def test_contact_options_not_on_apart_pairs(key: str) -> None:
     data = example()
     data["pairs"][1][key] = 30 if key == "cone_deg" else True
