@@ -116,8 +116,8 @@ def check(
 
     Verifies every pair's gap at every waypoint and interpolated midpoint, the active
     labels, that the object moves only under the minimum-contact rule and inside its
-    contact cones, joint limits, sticking points, the goal and the make/break counts.
-    Exits 1 on any violation.
+    contact cones, joint limits, sticking points, the faces of keep_face contacts, the
+    goal and the make/break counts. Exits 1 on any violation.
     """
     from stratcli.check import check_plan
 
