@@ -200,8 +200,9 @@ class _Checker:
         self.by_name: dict[str, _Pair] = {}
         self.passive_dofs = np.zeros(0, dtype=int)
         self.locked: list[tuple[str, int, float]] = []  # (joint name, qpos address, value)
-        # keep_face pairs: pair name -> its object side's box faces (geom, axis, sign, plane)
-        self.faces: dict[str, list[tuple[int, int, float, int]]] = {}
+        # keep_face pairs: pair name -> its position in `pairs` and its object side's box
+        # faces (geom, axis, sign, plane)
+        self.faces: dict[str, tuple[int, list[tuple[int, int, float, int]]]] = {}
         self.on_faces: dict[str, int] = {}  # planes a held keep_face contact has kept so far
 
     def bad(self, message: str) -> None:
@@ -341,7 +342,7 @@ class _Checker:
                         ids = [len(planes)]
                         planes.append((n_body, off))
                     faces.append((g, axis, sign, ids[0]))
-        self.faces[name] = faces
+        self.faces[name] = (self.pairs.index(pair), faces)
 
     # --- evaluation ----------------------------------------------------------------------
 
@@ -470,11 +471,10 @@ class _Checker:
         waypoints it is held, never run out."""
         listed = set(active)
         kept: dict[str, int] = {}
-        for name, faces in self.faces.items():
+        for name, (i, faces) in self.faces.items():
             if name not in listed or ev is None:
                 continue
-            pair = self.by_name[name]
-            i = self.pairs.index(pair)
+            pair = self.pairs[i]
             p = ev.fromto[i, 3:] if pair.object_side == 2 else ev.fromto[i, :3]
             on = 0
             for g, axis, sign, plane in faces:

@@ -846,9 +846,9 @@ class StratifiedSpace:
         relabelled = self._relabel_path(pr.path[:-1], pr.anchors, "make", state.faces)
         if relabelled is None:
             return Segment((), "face")
-        wps, faces = relabelled
+        wps, held_faces = relabelled
         self.proj.evaluate(pr.q)
-        faces = self.faces_kept(faces, pr.active)
+        faces = self.faces_kept(held_faces, pr.active)
         if faces is None:
             return Segment((), "face")
         final = Waypoint(State(pr.q, pr.active, pr.anchors, faces), "make")
@@ -1128,24 +1128,21 @@ class StratifiedSpace:
             if mids is None:
                 return Segment(tuple(wps), "midpoint")
             # a contact that keeps its face: checked at the midpoints and the step's end
-            mid_faces = [faces] * len(mids)
-            if self._keep_face and any(i in self._keep_face for i in (*active, *pr.active)):
-                chain = faces
-                for k, qm in enumerate(mids):
+            keeps = any(i in self._keep_face for i in (*active, *pr.active))
+            kept: tuple[tuple[int, int], ...] | None = faces
+            mid_faces: list[tuple[tuple[int, int], ...]] = []
+            for qm in mids:
+                if keeps and kept is not None:
                     self.proj.evaluate(qm)
-                    got = self.faces_kept(chain, active)
-                    if got is None:
-                        self.proj.evaluate(q)
-                        return Segment(tuple(wps), "face")
-                    chain = mid_faces[k] = got
-                phi = self.proj.evaluate(pr.q)
-                kept = self.faces_kept(chain, pr.active)
-                if kept is None:
-                    self.proj.evaluate(q)
-                    return Segment(tuple(wps), "face")
-            else:
-                phi = self.proj.evaluate(pr.q)
-                kept = faces
+                    kept = self.faces_kept(kept, active)
+                if kept is not None:
+                    mid_faces.append(kept)
+            phi = self.proj.evaluate(pr.q)
+            if keeps and kept is not None:
+                kept = self.faces_kept(kept, pr.active)
+            if kept is None:
+                self.proj.evaluate(q)
+                return Segment(tuple(wps), "face")
             if points and not self._cone_finite_ok(points):
                 self.proj.evaluate(q)
                 return Segment(tuple(wps), "cone")
