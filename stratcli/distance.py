@@ -37,6 +37,8 @@ class Geometry:
         cutoff: distance beyond which pairs are not queried [m].
         apart_cutoff: a smaller cut-off for the pairs that must stay apart (never
             contacts), whose gap matters only near zero; None: `cutoff` for every pair.
+        jacobians: whether `set_qpos` also fills what Jacobians need (`mj_comPos`); a
+            geometry asked for distances only (the object's path alone) skips it.
     """
 
     def __init__(
@@ -46,8 +48,10 @@ class Geometry:
         *,
         cutoff: float,
         apart_cutoff: float | None = None,
+        jacobians: bool = True,
     ):
         self.model = model
+        self._jacobians = bool(jacobians)
         self.data = mujoco.MjData(model)
         self.cutoff = float(cutoff)
         self.npairs = len(pairs)
@@ -197,7 +201,8 @@ class Geometry:
         self._phi_valid, self._prev_valid = back and self._prev_valid, self._phi_valid
         self.data.qpos[:] = qpos
         mujoco.mj_kinematics(self.model, self.data)
-        mujoco.mj_comPos(self.model, self.data)
+        if self._jacobians:
+            mujoco.mj_comPos(self.model, self.data)
 
     def evaluate(self) -> np.ndarray:
         """Signed distance of every pair at the current state [m], (npairs,).

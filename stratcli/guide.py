@@ -59,7 +59,7 @@ class ObjectGuide:
 
 def _dist(space: StratifiedSpace, qa: np.ndarray, qb: np.ndarray) -> float:
     """Object distance from qa's pose to qb's (the metric of `object_distances`)."""
-    return float(space.object_distances(qb[None, :], qa)[0])
+    return space.object_distance(qb, qa)
 
 
 def _clear_segment(
@@ -105,17 +105,24 @@ def plan_object_path(
     res = 0.5 * spacing
     trees: list[list[np.ndarray]] = [[start], [goal]]
     parents: list[list[int]] = [[-1], [-1]]
+    # each tree's configurations as rows of one array too, for the nearest-node query
+    rows = [np.empty((64, len(start))), np.empty((64, len(start)))]
+    rows[0][0], rows[1][0] = start, goal
 
     def extend(t: int, qt: np.ndarray) -> int:
         """Grow tree t one step toward qt; the new node's index or -1 if blocked."""
         nodes = trees[t]
-        i = int(np.argmin(space.object_distances(np.asarray(nodes), qt)))
+        n = len(nodes)
+        i = int(np.argmin(space.object_distances(rows[t][:n], qt)))
         qn = _steer(space, nodes[i], qt, spacing)
         if not _clear_segment(space, nodes[i], qn, clearance, res):
             return -1
+        if n == len(rows[t]):
+            rows[t] = np.concatenate([rows[t], np.empty_like(rows[t])])
+        rows[t][n] = qn
         nodes.append(qn)
         parents[t].append(i)
-        return len(nodes) - 1
+        return n
 
     joint: tuple[int, int] | None = None
     for it in range(max_iter):

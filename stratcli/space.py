@@ -154,6 +154,21 @@ class StratifiedSpace:
             else:
                 raise ValueError("free joints are not supported as planned coordinates")
         self.lower, self.upper = lower, upper
+        # the qpos entries `random_config` draws, which of them have limits, its balls
+        qd = self._q_of_dof[self.all_cols]
+        self._draw_q = qd[qd >= 0]
+        self._draw_lo_ok = np.isfinite(lower[self._draw_q])
+        self._draw_hi_ok = np.isfinite(upper[self._draw_q])
+        planned = set(self.all_cols.tolist())
+        self._draw_balls = [int(qb) for qb, db in self._ball if int(db) in planned]
+        # where each object column's value comes from, for `object_distances`
+        at = {int(c): k for k, c in enumerate(self.object_cols)}
+        hs = [(k, int(self._q_of_dof[c])) for c, k in at.items() if self._q_of_dof[c] >= 0]
+        self._object_hs_at = np.array([k for k, _ in hs], dtype=np.intp)
+        self._object_hs_q = np.array([a for _, a in hs], dtype=np.intp)
+        self._object_balls = [(int(qb), at[int(db)]) for qb, db in self._ball if int(db) in at]
+        self._object_hs_pairs = sorted(hs)
+        self._object_scale_list = [float(v) for v in self.object_scale]
         self.proj = Projector(
             self.geo,
             scene.pairs,
@@ -207,7 +222,9 @@ class StratifiedSpace:
             p for i, p in enumerate(scene.pairs) if self.object_side[i] and not self.robot_pair[i]
         ]
         self._fixed_geo = (
-            Geometry(m, fixed, cutoff=2.0 * cfg.guide_clearance + 0.01) if fixed else None
+            Geometry(m, fixed, cutoff=2.0 * cfg.guide_clearance + 0.01, jacobians=False)
+            if fixed
+            else None
         )
         # pairs whose held contact keeps one face of the object's boxes: each one's faces
         # and the body they are on
@@ -359,9 +376,26 @@ class StratifiedSpace:
                 scale[int(np.searchsorted(self.object_cols, k))] = max(r, 1e-3)
         return scale
 
+    def object_distance(self, qa: np.ndarray, qb: np.ndarray) -> float:
+        """The distance [m] from qa's object pose to qb's: `object_distances` of one row,
+        the same value, in plain floats where the object has no ball joint."""
+        if self._object_balls:
+            return float(self.object_distances(qa[None, :], qb)[0])
+        total = 0.0
+        for k, a in self._object_hs_pairs:
+            d = (float(qb[a]) - float(qa[a])) * self._object_scale_list[k]
+            total += d * d
+        return math.sqrt(total)
+
     def object_distances(self, Q: np.ndarray, q: np.ndarray) -> np.ndarray:
         """(N,) distances [m] from each row's object pose to q's, in object_scale units."""
-        D = self.differences(Q, q)[:, self.object_cols] * self.object_scale
+        # the object's columns only, as `differences` computes them (the same values)
+        D = np.empty((Q.shape[0], len(self.object_cols)))
+        qa = self._object_hs_q
+        D[:, self._object_hs_at] = q[qa] - Q[:, qa]
+        for qb, at in self._object_balls:
+            D[:, at : at + 3] = _quat_log_batch(Q[:, qb : qb + 4], q[qb : qb + 4])
+        D *= self.object_scale
         return np.sqrt(np.sum(D * D, axis=1))
 
     # ------------------------------------------------------------ structure
@@ -431,17 +465,15 @@ class StratifiedSpace:
         q = base.copy()
         # one draw per coordinate, in column order, as a single call (the same stream
         # as one call per coordinate)
-        qa = self._q_of_dof[self.all_cols]
-        qa = qa[qa >= 0]
+        qa, lo_ok, hi_ok = self._draw_q, self._draw_lo_ok, self._draw_hi_ok
         lo, hi = self.lower[qa], self.upper[qa]
-        lo = np.where(np.isfinite(lo), lo, base[qa] - math.pi)
-        hi = np.where(np.isfinite(hi), hi, base[qa] + math.pi)
+        b = base[qa]
+        lo = np.where(lo_ok, lo, b - math.pi)
+        hi = np.where(hi_ok, hi, b + math.pi)
         q[qa] = rng.uniform(lo, hi)
-        planned = set(self.all_cols.tolist())
-        for qa, da in self._ball:
-            if da in planned:
-                u = rng.normal(size=4)
-                q[qa : qa + 4] = u / np.linalg.norm(u)
+        for qa_ball in self._draw_balls:
+            u = rng.normal(size=4)
+            q[qa_ball : qa_ball + 4] = u / np.linalg.norm(u)
         return q
 
     def standoff(self, q: np.ndarray, pairs: tuple[int, ...], gap: float) -> np.ndarray:

@@ -66,6 +66,18 @@ def touching(
     return None
 
 
+def test_object_distances_of_a_ball_joint(space: StratifiedSpace) -> None:
+    # the object's part of the metric, from its rotation vectors alone: the same values
+    # as the full tangent difference, and one pair of poses the same as one row
+    rng = np.random.default_rng(5)
+    Q = np.array([space.random_config(rng, space.start_q) for _ in range(12)])
+    q = space.random_config(rng, space.start_q)
+    D = space.differences(Q, q)[:, space.object_cols] * space.object_scale
+    assert np.array_equal(space.object_distances(Q, q), np.sqrt(np.sum(D * D, axis=1)))
+    assert space.object_distance(Q[0], q) == space.object_distances(Q[:1], q)[0]
+    assert space.object_distances(Q[:1], Q[0])[0] < 1e-12
+
+
 def test_composed_model(space: StratifiedSpace) -> None:
     scene, m = space.scene, space.model
     assert space.n == 19  # 16 finger joints + the cube's 3 tangent coordinates

@@ -298,6 +298,19 @@ def test_gradient_of_body2_side_enters_with_opposite_sign(arm: Geometry) -> None
         np.testing.assert_allclose(G_s[0], G[3], atol=1e-9)
 
 
+def test_distances_without_jacobians_are_the_same(arm: Geometry) -> None:
+    # a geometry for distances only (the object's path alone) skips what Jacobians need
+    m = arm.model
+    bare = Geometry(m, [pair_spec(m, a, b) for a, b in ARM_PAIRS], cutoff=10.0, jacobians=False)
+    rng = np.random.default_rng(7)
+    for _ in range(10):
+        q = random_q(m, rng, ARM_SCALE)
+        arm.set_qpos(q)
+        bare.set_qpos(q)
+        assert np.array_equal(bare.evaluate(), arm.evaluate())
+        assert bare.min_gap(q) == arm.min_gap(q)
+
+
 # ------------------------------------------------------------------------------ mesh case
 def test_mesh_gradient_matches_central_differences() -> None:
     m = mujoco.MjModel.from_xml_string(MESH_XML)

@@ -81,3 +81,22 @@ def test_guide_planned_anew_starts_where_it_is_asked_to() -> None:
     assert s.object_distances(again[:1], mid)[0] < 1e-9
     assert s.object_distances(again[-1:], s.goal.apply(s.start_q))[0] < 1e-9
     assert np.all(again[:, s.robot_cols] == s.start_q[s.robot_cols])
+
+
+def _by_definition(s: StratifiedSpace, Q: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Object distances from the tangent differences, as the metric is defined."""
+    D = s.differences(Q, q)[:, s.object_cols] * s.object_scale
+    return np.sqrt(np.sum(D * D, axis=1))
+
+
+def test_object_distances_are_the_object_part_of_the_metric() -> None:
+    # the guide's nearest-node and steering queries take the object's columns only, and
+    # a single pose pair in plain floats: the same values as the full tangent difference
+    s = _space(TASKS / "planar_push.yaml")
+    rng = np.random.default_rng(3)
+    Q = np.array([s.random_config(rng, s.start_q) for _ in range(20)])
+    q = s.random_config(rng, s.start_q)
+    assert np.array_equal(s.object_distances(Q, q), _by_definition(s, Q, q))
+    for row in Q:
+        assert s.object_distance(row, q) == s.object_distances(row[None, :], q)[0]
+    assert s.object_distance(q, q) == 0.0
