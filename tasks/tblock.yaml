@@ -45,9 +45,16 @@ goal:
     pos_tol: 0.02
     yaw_tol_deg: 10
 planner:
-  # measured (24 seeds, 20 s, scratch bench): 0.045 solved 24/24, median 1.59 s; 0.03
-  # 24/24, 2.13 s (the same seeds of the 48-seed bench at ce833d8); 0.06 23/24, 1.40 s
-  step: 0.045
+  # measured on fresh seeds 2100-2295 (30 s, scratch runs, every plan passing strat
+  # check, at 83c64ee): 0.06 solved 191/192, median 1.25 s (the four sets of 48: 1.21
+  # to 1.35 s), against 0.045 192/192, 1.57 s (1.30 to 2.03 s); 0.075 solved 91/96.
+  # Earlier, 24 seeds: 0.045 24/24, median 1.59 s; 0.03 2.13 s; 0.06 23/24, 1.40 s
+  step: 0.06
+  # a tree of 600 nodes unsolved starts again (the median run grows about 130): with
+  # step 0.06 the 18 of those 192 seeds whose trees grew that far all solved with it,
+  # in 5.4-14.7 s (seed 2206, unsolved at 30 s without, in 6.4 s); the others plan the
+  # same trees
+  restart_nodes: 600
   # the arm alone may take up to 4 steps at once where the lever bound keeps every gap
   # it can change above 5 contact tolerances: the arm's approaches cross free space.
   # Measured (48 seeds, 20 s, each seed run with and without back to back): 47/48,
