@@ -10,9 +10,11 @@
     <body name="table" pos="0.55 0 -0.02">
       <geom name="table" type="box" size="0.45 0.6 0.02" rgba="0.8 0.75 0.65 1"/>
     </body>
-    <!-- obstacles: 6 cm tall boxes fixed on the table -->
-    <body name="obstacle_a" pos="0.46 0.04 0.03">
-      <geom name="obstacle_a" type="box" size="0.12 0.025 0.03" rgba="0.7 0.3 0.3 1"/>
+    <!-- obstacles: 6 cm tall boxes fixed on the table; obstacle_a runs from x = 0.10, short
+         of the block's joint range (x >= 0.2) on the left, to 0.58, so the way round is on
+         its right, between it and obstacle_b or beyond obstacle_b -->
+    <body name="obstacle_a" pos="0.34 0.04 0.03">
+      <geom name="obstacle_a" type="box" size="0.24 0.025 0.03" rgba="0.7 0.3 0.3 1"/>
     </body>
     <body name="obstacle_b" pos="0.78 0.22 0.03">
       <geom name="obstacle_b" type="box" size="0.04 0.04 0.03" rgba="0.7 0.3 0.3 1"/>

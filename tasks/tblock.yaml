@@ -1,7 +1,14 @@
 # The paper's first task (Table I, row 1): a Franka Panda pushes a T-shaped block around
 # an obstacle to a pose turned by 90 degrees. n = 7 arm joints + 3 block coordinates = 10.
+# The way round is to the right of obstacle_a (it reaches the block's x range on the left),
+# so the block's heading turns counter-clockwise while the block must turn clockwise
+# (-90 degrees): one face pushing it cannot take it there (its push direction turns with
+# the block), so the robot lets go and touches again. In the scene before (obstacle_a
+# from x = 0.34, the goal at +90 degrees, the turn the way round takes) 6 of 48 plans
+# broke no contact, a finger pushing the block all the way (seeds 2000-2047, 30 s); in
+# this one 56 of 56 plans broke a contact (seeds 2000-2055, 30 s, scratch runs).
 name: tblock
-description: Franka Panda pushes a T-block around obstacles to an SE(2) goal turned by 90 degrees.
+description: Franka Panda pushes a T-block around obstacles to an SE(2) goal turned by -90 degrees.
 model:
   robot: franka_emika_panda
   entry: panda
@@ -17,10 +24,9 @@ pairs:
     cone_deg: 45
     support: true
     # keep_face: true would hold each contact on one face of the T (a move onto another
-    # face is a break and a make). Not set: measured on seeds 2000-2047 (30 s, scratch
-    # runs, every plan passing strat check), 48/48 both, median 2.20 s against 1.80 s,
-    # geometric mean 2.15 s against 1.61 s, and 4 plans still break nothing against 6
-    # (one face pushes the T all the way, round the right end of obstacle_a)
+    # face is a break and a make). Not set: in this scene every plan breaks a contact
+    # without it (56 of 56, seeds 2000-2055), and with it seeds 2000-2007 took a median
+    # 2.8 s against 2.4 s (scratch runs, 30 s, every plan passing strat check)
   - {name: push_hand, body1: hand, body2: tblock, cone_deg: 45, support: true}
   - {name: push_finger, body1: "*_finger", body2: tblock, cone_deg: 45, support: true}
   # the arm never hits the table or the obstacles; the block never passes through them
@@ -41,7 +47,7 @@ goal:
     joints: [tblock_x, tblock_y, tblock_yaw]
     x: 0.5
     y: 0.22
-    yaw_deg: 90
+    yaw_deg: -90
     pos_tol: 0.02
     yaw_tol_deg: 10
 planner:
