@@ -24,9 +24,9 @@ pairs:
     cone_deg: 45
     support: true
     # keep_face: true would hold each contact on one face of the T (a move onto another
-    # face is a break and a make). Not set: in this scene every plan breaks a contact
-    # without it (56 of 56, seeds 2000-2055), and with it seeds 2000-2007 took a median
-    # 2.8 s against 2.4 s (scratch runs, 30 s, every plan passing strat check)
+    # face is a break and a make). Not set: in this scene 56 of 56 plans broke a contact
+    # without it (seeds 2000-2055), and with it seeds 2008-2055 solved 47/48, median
+    # 3.59 s, against 48/48, 2.66 s (scratch runs, 30 s, every plan passing strat check)
   - {name: push_hand, body1: hand, body2: tblock, cone_deg: 45, support: true}
   - {name: push_finger, body1: "*_finger", body2: tblock, cone_deg: 45, support: true}
   # the arm never hits the table or the obstacles; the block never passes through them

@@ -176,3 +176,19 @@ def test_a_push_that_keeps_its_contact_set_seldom_closes_another(space: Stratifi
     assert more_off >= 4
     assert 2 * more_on < more_off
     assert moved_on >= moved_off - 3
+
+
+def test_three_seeds_solved_checked_and_each_breaks_a_contact(tmp_path: Path) -> None:
+    """Seeds 0-2 with a generous limit (no timing asserted): each solved, each plan passes
+    `strat check` against the model it was made on, and each lets go of the block at
+    least once (the way round turns against the block: one face cannot push it there)."""
+    from stratcli.check import check_plan
+    from stratcli.solve import plan_task
+
+    for seed in range(3):
+        out = tmp_path / f"tblock-{seed}.json"
+        outcome = plan_task(TASK, seed=seed, out=out, time_limit=120.0)
+        assert outcome.result.solved, f"seed {seed}: {outcome.result.status}"
+        report = check_plan(out)
+        assert report.ok, f"seed {seed}: {report.violations[:5]}"
+        assert report.breaks >= 1 and report.makes >= 1, f"seed {seed}: no contact let go"
