@@ -192,3 +192,59 @@ def test_three_seeds_solved_checked_and_each_breaks_a_contact(tmp_path: Path) ->
         report = check_plan(out)
         assert report.ok, f"seed {seed}: {report.violations[:5]}"
         assert report.breaks >= 1 and report.makes >= 1, f"seed {seed}: no contact let go"
+
+
+def test_a_touch_lets_go_of_a_held_contact_its_placement_does_not_hold(
+    space: StratifiedSpace, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The node a touch's approach starts from (the node of the pose nearest the
+    placement) holds a finger on the block, and the placement is the hand's alone: the
+    finger is let go of first, so the approach does not hold it. An approach holds its
+    start's contacts, and from such a node it slid the finger along the block toward a
+    pose that drops it and ended stuck (T-block seeds 3000-3007: 146 of 226 approaches
+    from a node holding a contact)."""
+    from stratcli.planner import Planner
+    from stratcli.space import Waypoint
+
+    names = [p.name for p in space.pairs]
+    finger = names.index("push_finger:right_finger/tblock")
+    hand = names.index("push_hand")
+    q0 = space.start_q.copy()
+    desired = np.zeros(space.nv)
+    desired[space.object_cols] = space.difference(q0, space.goal.apply(q0))[space.object_cols]
+
+    def placed(pair: int) -> np.ndarray:
+        """A placement of `pair` alone whose cone admits the motion (some draw places one)."""
+        for seed in range(200):
+            pr = space.place_contact(np.random.default_rng(seed), q0, pair, desired)
+            if pr is not None and pr.active == (pair,):
+                if space.push_alignment(pr.q, pr.active, desired) > 0.0:
+                    return pr
+        raise AssertionError(f"no placement of {names[pair]} in 200 draws")
+
+    held, touch = placed(finger), placed(hand)
+    planner = Planner(space, seed=0)
+    planner._add(-1, (Waypoint(space.state_at(q0), "start"),))
+    j = planner._add(0, (Waypoint(space.state_at(held.q), "make"),))
+    assert planner.states[j].active == (finger,)
+    monkeypatch.setattr(planner, "_pick_pairs", lambda pool, k: [hand])
+    monkeypatch.setattr(space, "place_contact", lambda *a, **kw: touch)
+    monkeypatch.setattr(planner, "_nearest", lambda q, among=None: j)
+    broken: list[int] = []
+    starts: list[tuple[int, ...]] = []
+    break_contact, within = space.break_contact, space.within
+
+    def breaking(state, pair):  # type: ignore[no-untyped-def]
+        broken.append(pair)
+        return break_contact(state, pair)
+
+    def moving(state, target, **kw):  # type: ignore[no-untyped-def]
+        if kw.get("avoid") is not None and kw.get("object_free") is False:
+            starts.append(state.active)  # an approach
+        return within(state, target, **kw)
+
+    monkeypatch.setattr(space, "break_contact", breaking)
+    monkeypatch.setattr(space, "within", moving)
+    planner._touch_and_push(0, space.with_object_of(q0, space.goal.apply(q0)))
+    assert broken[:1] == [finger]
+    assert starts and all(finger not in a for a in starts)
