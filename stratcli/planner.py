@@ -396,8 +396,14 @@ class Planner:
         # a new contact is placed with the robot's columns that leave the held ones be
         # (the other fingers); pairs whose robot body only those columns move
         cols = s.free_cols(have)
+        # ... and, where one contact is placed by a point pin, three of those columns
+        # move its body (fewer cannot pin a point)
         free_support = [
-            j for j in s.support_pairs.tolist() if j not in node.active and s.moved_by(j, cols)
+            j
+            for j in s.support_pairs.tolist()
+            if j not in node.active
+            and s.moved_by(j, cols)
+            and (need > 1 or not s.can_place(j) or s.can_pin(j, cols))
         ]
         if not free_support:
             return

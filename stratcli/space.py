@@ -769,6 +769,13 @@ class StratifiedSpace:
         """Whether some of the columns `cols` move the robot body of contact `pair`."""
         return bool(np.any(self._moves_body[pair][cols]))
 
+    def can_pin(self, pair: int, cols: np.ndarray) -> bool:
+        """Whether the columns `cols` can pin a point of the robot body of `pair` to a
+        surface point: three equations need three of them that move the body. An arm
+        holding the block with its link 6 has only joint 7 left for a new contact, and
+        its pins failed every time (T-block seed 3005: 960 of 1509 pins, with one column)."""
+        return len(self.chain_cols(pair, cols)) >= 3
+
     def chain_cols(self, pair: int, cols: np.ndarray) -> np.ndarray:
         """Those of the columns `cols` that move the robot body of contact `pair`."""
         return cols[self._moves_body[pair][cols]]

@@ -248,3 +248,37 @@ def test_a_touch_lets_go_of_a_held_contact_its_placement_does_not_hold(
     planner._touch_and_push(0, space.with_object_of(q0, space.goal.apply(q0)))
     assert broken[:1] == [finger]
     assert starts and all(finger not in a for a in starts)
+
+
+def test_a_touch_needs_three_columns_to_pin_a_new_contact(
+    space: StratifiedSpace, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """An arm holding the block with link 6 keeps only joint 7 free for a new contact,
+    and a point pin is three equations: the link-7, hand and finger contacts it moves
+    cannot be placed with it, so the touch returns before it draws a single pair (on
+    T-block seed 3005 such touches failed 960 pins). With link 5 held, joints 6 and 7
+    are too few as well; a free arm has all seven."""
+    from stratcli.planner import Planner
+    from stratcli.space import State, Waypoint
+
+    names = [p.name for p in space.pairs]
+    link5, link6 = names.index("push:link5/tblock"), names.index("push:link6/tblock")
+    finger = names.index("push_finger:right_finger/tblock")
+    joint7 = space.model.joint("joint7").dofadr[0]
+    assert space.free_cols([link6]).tolist() == [joint7]
+    assert len(space.free_cols([link5])) == 2
+    assert not space.can_pin(finger, space.free_cols([link6]))
+    assert not space.can_pin(finger, space.free_cols([link5]))
+    assert space.can_pin(finger, space.robot_cols)
+    q0 = space.start_q.copy()
+    target = space.with_object_of(q0, space.goal.apply(q0))
+    drawn = {}
+    for held in [(), (link6,), (link5,)]:
+        planner = Planner(space, seed=0)
+        calls = []
+        monkeypatch.setattr(planner, "_pick_pairs", lambda pool, k, c=calls: c.append(1) or [])
+        monkeypatch.setattr(space, "push_alignment", lambda *a: 1.0)  # the held cone admits it
+        planner._add(-1, (Waypoint(State(q0, held), "start"),))
+        planner._touch_and_push(0, target)
+        drawn[held] = len(calls)
+    assert drawn[()] > 0 and drawn[(link6,)] == 0 and drawn[(link5,)] == 0
