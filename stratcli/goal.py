@@ -18,7 +18,7 @@ def wrap_angle(a: float) -> float:
 
 def quat_angle(q1: np.ndarray, q2: np.ndarray) -> float:
     """Rotation angle between two unit quaternions (w, x, y, z) [rad]."""
-    dot = abs(float(np.dot(q1, q2)) / (np.linalg.norm(q1) * np.linalg.norm(q2)))
+    dot = abs(float(np.dot(q1, q2)) / float(np.linalg.norm(q1) * np.linalg.norm(q2)))
     return 2.0 * math.acos(min(1.0, dot))
 
 

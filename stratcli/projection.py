@@ -373,10 +373,10 @@ class Projector:
             if self._any_stick:
                 # a sticking contact that closes on the way is pinned from there on
                 have = {a.pair for a in anchors}
-                closed = {i for i in A if self.stick[i] and i not in have}
-                closed = {i for i in closed if phi[i] <= self.contact_tol}
-                if closed:
-                    anchors = anchors + self.record_anchors(closed, ())
+                pinned = {i for i in A if self.stick[i] and i not in have}
+                pinned = {i for i in pinned if phi[i] <= self.contact_tol}
+                if pinned:
+                    anchors = anchors + self.record_anchors(pinned, ())
             if record:
                 path.append(q.copy())
         return self._fail(q, limit, residual, A, anchors, "diverged")

@@ -554,17 +554,17 @@ class StratifiedSpace:
         )
         if target is None:
             return None
-        q0 = q
-        q = self._pin_point(q0, b_rob, l_rob, target, cols)
+        pinned = self._pin_point(q, b_rob, l_rob, target, cols)
         reach = self._reach[pair]
         chain = cols[self._moves_body[pair][cols]]
-        if q is None and reach is not None and len(chain):
+        if pinned is None and reach is not None and len(chain):
             # from the node's posture the body's chain ran into its limits: start again
             # from the sampled posture of the chain that comes nearest the point
-            q = self.blend(q0, reach.qpos[reach.nearest(l_rob, target)], chain)
-            q = self._pin_point(q, b_rob, l_rob, target, cols)
-        if q is None:
+            q_far = self.blend(q, reach.qpos[reach.nearest(l_rob, target)], chain)
+            pinned = self._pin_point(q_far, b_rob, l_rob, target, cols)
+        if pinned is None:
             return None
+        q = pinned
         # the pinned point is the robot's nearest one from where it started, which after
         # the turn to reach the face may be inside the object: pin the deepest point instead
         for _ in range(2):
@@ -573,15 +573,17 @@ class StratifiedSpace:
                 break
             p1, p2, _n = geo.witness(pair)
             local = geo.to_local(b_rob, p1 if side == 2 else p2)
-            q = self._pin_point(q, b_rob, local, target, cols)
-            if q is None:
+            pinned = self._pin_point(q, b_rob, local, target, cols)
+            if pinned is None:
                 return None
+            q = pinned
         # the pinned point reached the surface point; now settle the contact itself (some
         # other point of the robot body may be the nearest one there), lifting the robot
         # off any apart body it reached on the way (a finger low on a face meets the table)
-        q = self._settle(q, pair, cols)
-        if q is None:
+        settled = self._settle(q, pair, cols)
+        if settled is None:
             return None
+        q = settled
         # over every robot column: a held contact that closes at the end joins the set,
         # and its row is constant over `cols` alone
         pr = self.proj.project(
@@ -934,7 +936,7 @@ class StratifiedSpace:
             rows = stack_rows(self.geo, rest, anchors, cols, self.offset)
             J = rows.J
             lifting = pin is not None and phi[pair] <= self.contact_tol
-            if lifting:
+            if lifting and pin is not None:
                 # a sticking contact lets go by lifting off its point: while it is still
                 # in contact its recorded points must not slide apart
                 J = np.vstack([J, self._slip_rows(pair, pin, cols)])
