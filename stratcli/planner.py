@@ -289,6 +289,13 @@ class Planner:
             if self._solved_node >= 0:
                 return
             i = self._add_segment(k, seg)
+        elif self.states[i].active and not self._free_support(self.states[i])[2]:
+            # the nearest node holds contacts no new one can be added to (an arm holding
+            # the block): touch anew from the pose's latest node that holds none. Before,
+            # that touch returned at once and counted against the pose (`_LEAF_FAILS`).
+            # T-block, fresh seeds 3400-3495, 30 s, side by side: median 1.56 s against
+            # 2.01 s, time ratio 0.75, but a median 11 makes / 10 breaks against 9 / 7
+            i = [k for k in leaf if not self.states[k].active][-1]
         self._touch_and_push(i, target)
         if not any(self._object_key(self.Q[k]) != key for k in range(n0, len(self.states))):
             self.node_fails[leaf] += 1  # the object did not move: count it against the pose
@@ -384,6 +391,28 @@ class Planner:
         picks = self.rng.choice(len(pool), size=k, replace=False, p=w / w.sum())
         return [int(pool[i]) for i in picks]
 
+    def _free_support(self, node: State) -> tuple[int, np.ndarray, list[int]]:
+        """What a touch from `node` may place: how many contacts it needs, the robot's
+        columns that leave the held contacts be, and the support pairs it may place.
+
+        A new contact is placed with the robot's columns that leave the held ones be (the
+        other fingers): pairs whose robot body only those columns move and, where one
+        contact is placed by a point pin, three of those columns move its body (fewer
+        cannot pin a point).
+        """
+        s = self.space
+        have = [j for j in node.active if s.support[j]]
+        need = max(s.scene.min_contacts - len(have), 1)
+        cols = s.free_cols(have)
+        free_support = [
+            j
+            for j in s.support_pairs.tolist()
+            if j not in node.active
+            and s.moved_by(j, cols)
+            and (need > 1 or not s.can_place(j) or s.can_pin(j, cols))
+        ]
+        return need, cols, free_support
+
     def _touch_and_push(self, i: int, target: np.ndarray) -> None:
         """Touch the object where it lies, where the cone admits the motion asked, then push."""
         s, rng, cfg = self.space, self.rng, self.cfg
@@ -392,19 +421,7 @@ class Planner:
         have = [j for j in node.active if s.support[j]]
         if have and s.push_alignment(node.q, tuple(have), desired) <= 0.0:
             return  # a held cone refuses the motion: no new contact can make it admissible
-        need = max(s.scene.min_contacts - len(have), 1)
-        # a new contact is placed with the robot's columns that leave the held ones be
-        # (the other fingers); pairs whose robot body only those columns move
-        cols = s.free_cols(have)
-        # ... and, where one contact is placed by a point pin, three of those columns
-        # move its body (fewer cannot pin a point)
-        free_support = [
-            j
-            for j in s.support_pairs.tolist()
-            if j not in node.active
-            and s.moved_by(j, cols)
-            and (need > 1 or not s.can_place(j) or s.can_pin(j, cols))
-        ]
+        need, cols, free_support = self._free_support(node)
         if not free_support:
             return
         # the approach starts from a node of this object pose; a node pinned to the object

@@ -282,3 +282,37 @@ def test_a_touch_needs_three_columns_to_pin_a_new_contact(
         planner._touch_and_push(0, target)
         drawn[held] = len(calls)
     assert drawn[()] > 0 and drawn[(link6,)] == 0 and drawn[(link5,)] == 0
+
+
+def test_a_growth_touches_anew_from_a_free_node_where_the_nearest_cannot_add_one(
+    space: StratifiedSpace, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The pose's nearest node holds a finger on the block, its push fails, and no new
+    contact can be added to it (every arm joint moves the finger); the pose has a node
+    that holds nothing. The growth touches anew from that one: from the held node the
+    touch returned at once and counted against the pose."""
+    from stratcli.planner import Planner
+    from stratcli.space import Segment, Waypoint
+
+    names = [p.name for p in space.pairs]
+    finger = names.index("push_finger:right_finger/tblock")
+    q0 = space.start_q.copy()
+    target = space.with_object_of(q0, space.goal.apply(q0))
+    desired = space.difference(q0, target)
+    for seed in range(200):
+        pr = space.place_contact(np.random.default_rng(seed), q0, finger, desired)
+        if pr is not None and pr.active == (finger,):
+            break
+    else:
+        raise AssertionError("no placement of the finger in 200 draws")
+    planner = Planner(space, seed=0)
+    planner._add(-1, (Waypoint(space.state_at(pr.q), "start"),))  # node 0: the finger held
+    planner._add(0, (Waypoint(space.state_at(q0), "break"),))  # node 1: nothing held
+    assert planner.states[0].active == (finger,) and planner.states[1].active == ()
+    assert not planner._free_support(planner.states[0])[2]
+    assert planner._free_support(planner.states[1])[2]
+    touched: list[int] = []
+    monkeypatch.setattr(planner, "_push", lambda *a, **kw: Segment((), "cone"))
+    monkeypatch.setattr(planner, "_touch_and_push", lambda i, t: touched.append(i))
+    planner._grow_object(target)
+    assert touched == [1]
