@@ -556,7 +556,7 @@ class StratifiedSpace:
             return None
         pinned = self._pin_point(q, b_rob, l_rob, target, cols)
         reach = self._reach[pair]
-        chain = cols[self._moves_body[pair][cols]]
+        chain = self.chain_cols(pair, cols)
         if pinned is None and reach is not None and len(chain):
             # from the node's posture the body's chain ran into its limits: start again
             # from the sampled posture of the chain that comes nearest the point

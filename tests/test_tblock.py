@@ -9,6 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from stratcli.projection import Projection
 from stratcli.scene import load_scene
 from stratcli.space import StratifiedSpace
 
@@ -194,6 +195,19 @@ def test_three_seeds_solved_checked_and_each_breaks_a_contact(tmp_path: Path) ->
         assert report.breaks >= 1 and report.makes >= 1, f"seed {seed}: no contact let go"
 
 
+def _placement(
+    space: StratifiedSpace, q: np.ndarray, pair: int, desired: np.ndarray, *, admits: bool
+) -> Projection:
+    """A placement of `pair` alone at q (some of 200 draws places one), whose cone admits
+    the motion `desired` where `admits`."""
+    for seed in range(200):
+        pr = space.place_contact(np.random.default_rng(seed), q, pair, desired)
+        if pr is not None and pr.active == (pair,):
+            if not admits or space.push_alignment(pr.q, pr.active, desired) > 0.0:
+                return pr
+    raise AssertionError(f"no placement of {space.pairs[pair].name} in 200 draws")
+
+
 def test_a_touch_lets_go_of_a_held_contact_its_placement_does_not_hold(
     space: StratifiedSpace, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -213,16 +227,8 @@ def test_a_touch_lets_go_of_a_held_contact_its_placement_does_not_hold(
     desired = np.zeros(space.nv)
     desired[space.object_cols] = space.difference(q0, space.goal.apply(q0))[space.object_cols]
 
-    def placed(pair: int) -> np.ndarray:
-        """A placement of `pair` alone whose cone admits the motion (some draw places one)."""
-        for seed in range(200):
-            pr = space.place_contact(np.random.default_rng(seed), q0, pair, desired)
-            if pr is not None and pr.active == (pair,):
-                if space.push_alignment(pr.q, pr.active, desired) > 0.0:
-                    return pr
-        raise AssertionError(f"no placement of {names[pair]} in 200 draws")
-
-    held, touch = placed(finger), placed(hand)
+    held = _placement(space, q0, finger, desired, admits=True)
+    touch = _placement(space, q0, hand, desired, admits=True)
     planner = Planner(space, seed=0)
     planner._add(-1, (Waypoint(space.state_at(q0), "start"),))
     j = planner._add(0, (Waypoint(space.state_at(held.q), "make"),))
@@ -299,12 +305,7 @@ def test_a_growth_touches_anew_from_a_free_node_where_the_nearest_cannot_add_one
     q0 = space.start_q.copy()
     target = space.with_object_of(q0, space.goal.apply(q0))
     desired = space.difference(q0, target)
-    for seed in range(200):
-        pr = space.place_contact(np.random.default_rng(seed), q0, finger, desired)
-        if pr is not None and pr.active == (finger,):
-            break
-    else:
-        raise AssertionError("no placement of the finger in 200 draws")
+    pr = _placement(space, q0, finger, desired, admits=False)
     planner = Planner(space, seed=0)
     planner._add(-1, (Waypoint(space.state_at(pr.q), "start"),))  # node 0: the finger held
     planner._add(0, (Waypoint(space.state_at(q0), "break"),))  # node 1: nothing held
