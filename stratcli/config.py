@@ -93,6 +93,13 @@ class PlannerConfig(BaseModel):
         description="whether the planner may break a contact; false is an ablation: a task"
         " that needs a regrasp cannot be solved without",
     )
+    drop_detours: bool = Field(
+        True,
+        description="once solved, a detour of the path through other strata that leaves the"
+        " object where it was (a contact made and broken again, let go and made once more)"
+        " is replaced by a move within one stratum where such a move arrives"
+        " (`stratcli.shortcut`); its time counts as planning time",
+    )
     guide: bool = Field(
         True,
         description="before the search, plan the object's path alone (its poses apart from"

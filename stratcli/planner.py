@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from stratcli.guide import ObjectGuide, plan_object_path
+from stratcli.shortcut import drop_detours
 from stratcli.space import Segment, StratifiedSpace, Waypoint
 from stratcli.stratum import State
 
@@ -137,8 +138,7 @@ class Planner:
 
     # ------------------------------------------------------------------ tree
     def _object_key(self, q: np.ndarray) -> bytes:
-        s = self.space
-        return np.round(s.with_object_of(np.zeros_like(q), q), 9).tobytes()
+        return self.space.object_key(q)
 
     def _add(self, parent: int, wps: tuple[Waypoint, ...]) -> int:
         state = wps[-1].state
@@ -598,9 +598,11 @@ class Planner:
                 self._grow_object(target)
             else:
                 self._extend(self._nearest(target), target, target_active)
-        elapsed = time.perf_counter() - t0
         end = self._solved_node if self._solved_node >= 0 else int(np.argmin(self.goal_dist))
         path = self._path_to(end)
+        if status is Status.SOLVED and cfg.drop_detours:
+            path = drop_detours(s, path)
+        elapsed = time.perf_counter() - t0
         goal_distance = float(self.goal_dist[end])
         if status is not Status.SOLVED and best is not None and best[0] < goal_distance:
             goal_distance, path = best  # an earlier tree came closer

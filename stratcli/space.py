@@ -808,6 +808,10 @@ class StratifiedSpace:
         out[self._object_q] = source[self._object_q]
         return out
 
+    def object_key(self, q: np.ndarray) -> bytes:
+        """The object's pose at q as bytes (rounded to 1e-9): equal keys, the same pose."""
+        return np.round(q[self._object_q], 9).tobytes()
+
     def project(
         self,
         q: np.ndarray,
