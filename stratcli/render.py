@@ -327,6 +327,9 @@ def _pose(model: mujoco.MjModel, data: mujoco.MjData, qpos: Sequence[float] | np
 def _pair_bodies(plan: Plan, model: mujoco.MjModel) -> list[int]:
     names = {n for p in plan.pairs for n in (p.body1, p.body2)}
     ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in names]
+    # and the bodies of the pairs' geoms: a side's attached bodies (a gripper's fingers)
+    geoms = [g for p in plan.pairs for g in (*p.geom_ids1, *p.geom_ids2) if 0 <= g < model.ngeom]
+    ids += [int(b) for b in model.geom_bodyid[geoms]]
     return sorted({int(b) for b in ids if b > 0})
 
 

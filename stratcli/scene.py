@@ -565,8 +565,57 @@ def _side_geoms(
     return kept
 
 
+def _attached_geoms(
+    r: _Resolver,
+    bodies: list[int],
+    attached: list[str],
+    globs: list[str] | None,
+    locked: Mapping[str, float],
+    key: str,
+    side: int,
+) -> dict[int, list[int]]:
+    """`{body: its geoms and those of the bodies attached to it}` for a side with
+    `attached{side}`: one body, and bodies below it in the tree that no unlocked joint
+    moves relative to it (so a point of theirs moves as a point of the body does)."""
+    akey = f"{key}.attached{side}"
+    if len(bodies) != 1:
+        raise _fail(
+            r.where(f"{key}.body{side}"),
+            f"expected one body where attached{side} is given, found "
+            f"{_listing([r.body_names[b] for b in bodies])}",
+        )
+    (frame,) = bodies
+    m = r.model
+    extra: list[int] = []
+    for k, pattern in enumerate(attached):
+        for b in r.bodies(pattern, f"{akey}[{k}]"):
+            a, free = b, []
+            while a not in (frame, 0):
+                for j in range(int(m.body_jntadr[a]), int(m.body_jntadr[a] + m.body_jntnum[a])):
+                    if r.joint_names[j] not in locked:
+                        free.append(r.joint_names[j] or f"#{j}")
+                a = int(m.body_parentid[a])
+            if a != frame:
+                raise _fail(
+                    r.where(f"{akey}[{k}]"),
+                    f"expected a body below {r.body_names[frame]!r} in the model's tree, "
+                    f"found {r.body_names[b]!r} is not",
+                )
+            if free:
+                raise _fail(
+                    r.where(f"{akey}[{k}]"),
+                    f"expected {r.body_names[b]!r} held rigid to {r.body_names[frame]!r}, "
+                    f"found joint {_listing(free)} between them unlocked (lock it under "
+                    "'lock:')",
+                )
+            if b != frame and b not in extra:
+                extra.append(b)
+    both = _side_geoms(r, [frame, *extra], globs, f"{key}.body{side}", f"{key}.geoms{side}")
+    return {frame: [g for b in (frame, *extra) for g in both.get(b, [])]}
+
+
 def _resolve_pairs(
-    r: _Resolver, entries: Sequence[Pair]
+    r: _Resolver, entries: Sequence[Pair], locked: Mapping[str, float]
 ) -> tuple[list[PairSpec], dict[str, list[int]], list[int]]:
     """Expands the `pairs:` entries into PairSpecs; also maps entry names to pair indices
     and gives each pair the index of its entry."""
@@ -585,8 +634,16 @@ def _resolve_pairs(
                 f"expected two different bodies, found body1 and body2 are both "
                 f"{r.body_names[bodies1[0]]!r}",
             )
-        geoms1 = _side_geoms(r, bodies1, entry.geoms1, f"{key}.body1", f"{key}.geoms1")
-        geoms2 = _side_geoms(r, bodies2, entry.geoms2, f"{key}.body2", f"{key}.geoms2")
+        geoms1 = (
+            _side_geoms(r, bodies1, entry.geoms1, f"{key}.body1", f"{key}.geoms1")
+            if entry.attached1 is None
+            else _attached_geoms(r, bodies1, entry.attached1, entry.geoms1, locked, key, 1)
+        )
+        geoms2 = (
+            _side_geoms(r, bodies2, entry.geoms2, f"{key}.body2", f"{key}.geoms2")
+            if entry.attached2 is None
+            else _attached_geoms(r, bodies2, entry.attached2, entry.geoms2, locked, key, 2)
+        )
         found: list[tuple[int, int]] = []
         for b1 in geoms1:
             for b2 in geoms2:
@@ -894,7 +951,7 @@ def build_scene(task: Task, task_path: str | os.PathLike[str]) -> Scene:
     r = _Resolver(model, file)
     locked, locked_dofs = _resolve_locks(r, task.lock)
     passive, passive_dofs = _resolve_passive(r, task.passive, task.lock)
-    pairs, entry_pairs, origin = _resolve_pairs(r, task.pairs)
+    pairs, entry_pairs, origin = _resolve_pairs(r, task.pairs, locked)
     _check_faces(r, pairs, origin, passive)
     support = [p.name for p in pairs if p.support]
     if passive and task.min_contacts > len(support):

@@ -17,7 +17,7 @@ from stratcli.space import StratifiedSpace, Waypoint
 __all__ = ["drop_detours"]
 
 _ARRIVED = 0.01  # a move ends this many steps (weighted norm) from the waypoint at most
-_TRIES = 3  # later waypoints tried per waypoint, the furthest first
+_TRIES = 2  # later waypoints tried per waypoint, the furthest first
 
 
 def _same_leaf(a: Waypoint, b: Waypoint) -> bool:
@@ -34,10 +34,11 @@ def drop_detours(space: StratifiedSpace, path: tuple[Waypoint, ...]) -> tuple[Wa
     """`path` with its detours through other strata, the object still, replaced by moves
     within one stratum where such a move arrives; the path itself where none does.
 
-    From each waypoint, the furthest later waypoints on the same leaf with the object at
-    the same pose all the way and another stratum between are tried (`_TRIES` of them):
-    a move within the leaf from the first toward the second, the object held, that ends
-    on that leaf within `_ARRIVED` steps of it replaces what lies between.
+    Where the path is about to leave a stratum, moves are tried from the waypoint where
+    it entered that stratum (the furthest later waypoint only) and from the waypoint
+    itself (`_TRIES` later waypoints, the furthest first), each toward a later waypoint
+    on the same leaf with the object at the same pose all the way: a move within the leaf,
+    the object held, that ends within `_ARRIVED` steps of it replaces what lies between.
     """
     n = len(path)
     if n < 3:
@@ -45,29 +46,60 @@ def drop_detours(space: StratifiedSpace, path: tuple[Waypoint, ...]) -> tuple[Wa
     step = space.cfg.step
     keys = [space.object_key(w.state.q) for w in path]
     out: list[Waypoint] = [path[0]]
+    at = {0: 0}  # path index -> index in `out`, for the waypoints kept as they were
+    entered = 0  # the path index where the current stratum (and object pose) began
     i = 0
     while i < n - 1:
-        end = i
-        while end + 1 < n and keys[end + 1] == keys[i]:
-            end += 1
-        tried = 0
-        j = end
         spliced = False
-        while j > i + 1 and tried < _TRIES:
-            a, b = path[i], path[j]
-            detour = any(path[k].state.active != a.state.active for k in range(i + 1, j))
-            if detour and _same_leaf(a, b):
-                tried += 1
-                seg = _connect(space, a, b, step)
-                if seg is not None:
-                    out.extend(seg)
-                    i, spliced = j, True
+        if path[i + 1].state.active != path[i].state.active:
+            end = i
+            while end + 1 < n and keys[end + 1] == keys[i]:
+                end += 1
+            starts = [(entered, 1), (i, _TRIES)] if entered < i else [(i, _TRIES)]
+            for a, tries in starts:
+                j = _splice(space, path, a, i, end, tries, step)
+                if j is not None:
+                    del out[at[a] + 1 :]
+                    out.extend(j[1])
+                    i = j[0]
+                    at[i] = len(out) - 1
+                    spliced = True
                     break
-            j -= 1
-        if not spliced:
-            out.append(path[i + 1])
-            i += 1
+        if spliced:
+            continue
+        out.append(path[i + 1])
+        at[i + 1] = len(out) - 1
+        if path[i + 1].state.active != path[i].state.active or keys[i + 1] != keys[i]:
+            entered = i + 1
+        i += 1
     return tuple(out)
+
+
+def _splice(
+    space: StratifiedSpace,
+    path: tuple[Waypoint, ...],
+    a: int,
+    i: int,
+    end: int,
+    tries: int,
+    step: float,
+) -> tuple[int, list[Waypoint]] | None:
+    """The first of up to `tries` later waypoints j (in (i + 1, end], the furthest
+    first, on a's leaf, another stratum between) that a move from a reaches, and the
+    move's waypoints; None where none does."""
+    for j in range(end, i + 1, -1):
+        if tries == 0:
+            break
+        b = path[j]
+        if not _same_leaf(path[a], b):
+            continue
+        if all(path[k].state.active == b.state.active for k in range(i + 1, j)):
+            continue  # no detour between
+        tries -= 1
+        seg = _connect(space, path[a], b, step)
+        if seg is not None:
+            return j, seg
+    return None
 
 
 def _connect(
@@ -79,7 +111,7 @@ def _connect(
     gap = space.norm(space.difference(a.state.q, b.state.q))
     if gap <= _ARRIVED * step:
         return [Waypoint(b.state, move)]
-    steps = int(gap / step) * 2 + 8
+    steps = int(gap / step) + 4
     seg = space.within(a.state, b.state.q, max_steps=steps, object_free=False)
     if seg.end != "reached" or not seg.waypoints:
         return None

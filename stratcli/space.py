@@ -212,9 +212,9 @@ class StratifiedSpace:
         self._robot_reach = np.zeros(len(scene.pairs))
         for i in range(len(scene.pairs)):
             if self.object_side[i]:
-                _b, g = self._robot_side(i)
+                b, g = self._robot_side(i)
                 if g:
-                    far = np.linalg.norm(m.geom_pos[g], axis=1) + m.geom_rbound[g]
+                    far = np.linalg.norm(self._in_frame(b, g), axis=1) + m.geom_rbound[g]
                     self._robot_reach[i] = float(np.max(far))
         # the object against what neither robot nor object moves (a block and the
         # obstacles): its own small geometry, for the object's path alone (`guide`)
@@ -261,6 +261,19 @@ class StratifiedSpace:
         if self.object_side[pair] == 2:
             return int(self.geo.body1[pair]), list(p.geom_ids1)
         return int(self.geo.body2[pair]), list(p.geom_ids2)
+
+    def _in_frame(self, body: int, geoms: list[int]) -> np.ndarray:
+        """Positions (k, 3) of `geoms` in `body`'s frame: their own offsets where they are
+        on the body, else where the start puts them (bodies held rigid to it, a pair's
+        `attached` bodies, keep those positions)."""
+        m = self.model
+        if np.all(m.geom_bodyid[geoms] == body):
+            return np.asarray(m.geom_pos[geoms], dtype=float)
+        d = mujoco.MjData(m)
+        d.qpos[:] = self.start_q
+        mujoco.mj_kinematics(m, d)
+        R = d.xmat[body].reshape(3, 3)
+        return np.asarray((d.geom_xpos[geoms] - d.xpos[body]) @ R, dtype=float)
 
     def _dofs_moving_bodies(self) -> np.ndarray:
         """(nbody, nv) bool: the coordinates that move each body (its own joints' and
@@ -309,7 +322,7 @@ class StratifiedSpace:
         for i in todo:
             j = bodies.index(body[i])
             g = self._robot_side(i)[1]
-            local = m.geom_pos[g].mean(axis=0) if g else np.zeros(3)
+            local = self._in_frame(body[i], g).mean(axis=0) if g else np.zeros(3)
             pts = xpos[:, j] + xmat[:, j] @ local
             gap = np.linalg.norm(pts[:, None] - pts[None], axis=2)
             np.fill_diagonal(gap, np.inf)

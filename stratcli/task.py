@@ -156,6 +156,16 @@ class Pair(_Section):
     name: str | None = Field(None, min_length=1, description="default '<body1>/<body2>'")
     body1: str = Field(min_length=1, description="body name or fnmatch glob")
     body2: str = Field(min_length=1, description="body name or fnmatch glob")
+    attached1: list[Annotated[str, Field(min_length=1)]] | None = Field(
+        None,
+        min_length=1,
+        description="globs of bodies held rigid to body1 (every joint between them locked):"
+        " their geoms count as body1's, one rigid body (a gripper's locked fingers with its"
+        " hand); body1 must then name one body",
+    )
+    attached2: list[Annotated[str, Field(min_length=1)]] | None = Field(
+        None, min_length=1, description="the same for body2"
+    )
     geoms1: list[Annotated[str, Field(min_length=1)]] | None = Field(
         None, min_length=1, description="geom-name globs on body1 (default: collision geoms)"
     )

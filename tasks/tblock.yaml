@@ -17,25 +17,33 @@ model:
 lock: {finger_joint1: 0.0, finger_joint2: 0.0}
 passive: [tblock_x, tblock_y, tblock_yaw]
 pairs:
-  # every moving link, the hand and the fingers may push the block
+  # every moving link and the hand with its fingers may push the block. The fingers are
+  # locked, so hand and fingers are one rigid body: one pair (`attached1`), and a contact
+  # that moves from a finger onto the palm is no break and make. As three pairs (hand,
+  # left finger, right finger), those moves were most of a plan's makes: fresh seeds
+  # 3700-3795 (30 s, side by side, scratch runs, every plan passing strat check) planned
+  # a median 9 makes / 8 breaks as three pairs, 4 / 3 as one, in 1.73 s against 1.53 s;
+  # but 8 of the 96 plans as one broke no contact, the gripper sliding round the T's
+  # corners. Each contact keeps its face (`keep_face`): a move onto another face of the T
+  # is a break and a make, and the scene's turn needs more than one face
   - name: push
     body1: "link[1-7]"
     body2: tblock
     cone_deg: 45
     support: true
-    # keep_face: true would hold each contact on one face of the T (a move onto another
-    # face is a break and a make). Not set: in this scene 56 of 56 plans broke a contact
-    # without it (seeds 2000-2055), and with it seeds 2008-2055 solved 47/48, median
-    # 3.59 s, against 48/48, 2.66 s (scratch runs, 30 s, every plan passing strat check)
-  - {name: push_hand, body1: hand, body2: tblock, cone_deg: 45, support: true}
-  - {name: push_finger, body1: "*_finger", body2: tblock, cone_deg: 45, support: true}
+    keep_face: true
+  - name: push_hand
+    body1: hand
+    attached1: ["*_finger"]
+    body2: tblock
+    cone_deg: 45
+    support: true
+    keep_face: true
   # the arm never hits the table or the obstacles; the block never passes through them
   - {name: table, body1: "link[3-7]", body2: table, kind: apart}
-  - {name: table_hand, body1: hand, body2: table, kind: apart}
-  - {name: table_finger, body1: "*_finger", body2: table, kind: apart}
+  - {name: table_hand, body1: hand, attached1: ["*_finger"], body2: table, kind: apart}
   - {name: obstacle, body1: "link[3-7]", body2: "obstacle_*", kind: apart}
-  - {name: obstacle_hand, body1: hand, body2: "obstacle_*", kind: apart}
-  - {name: obstacle_finger, body1: "*_finger", body2: "obstacle_*", kind: apart}
+  - {name: obstacle_hand, body1: hand, attached1: ["*_finger"], body2: "obstacle_*", kind: apart}
   - {name: block_obstacle, body1: tblock, body2: "obstacle_*", kind: apart}
 min_contacts: 1
 start:

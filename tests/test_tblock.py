@@ -35,12 +35,12 @@ def test_composed_model(space: StratifiedSpace) -> None:
     locked_q = [m.jnt_qposadr[m.joint(j).id] for j in scene.locked_joints]
     assert np.allclose(scene.start_qpos[locked_q], 0.0)
     contact = {p.body1 for p in scene.pairs if p.contact and p.body2 == "tblock"}
-    assert contact == {f"link{i}" for i in range(1, 8)} | {"hand", "left_finger", "right_finger"}
+    assert contact == {f"link{i}" for i in range(1, 8)} | {"hand"}  # the fingers: attached
     assert all(p.support for p in scene.pairs if p.contact)
     apart = [(p.body1, p.body2) for p in scene.pairs if not p.contact]
     assert ("tblock", "obstacle_a") in apart and ("tblock", "obstacle_b") in apart
     assert ("hand", "table") in apart
-    assert len(scene.pairs) == 36
+    assert len(scene.pairs) == 28
     assert space.in_collision(scene.start_qpos) == []
 
 
@@ -90,7 +90,7 @@ def test_face_points_push_never_pull(space: StratifiedSpace) -> None:
     a turn about the block's own centre too, which a face-centre score calls zero."""
     rng = np.random.default_rng(3)
     geo = space.geo
-    pair = next(i for i, p in enumerate(space.pairs) if p.name.startswith("push_finger"))
+    pair = next(i for i, p in enumerate(space.pairs) if p.name == "push_hand")
     boxes = space._object_boxes(pair)
     body = int(geo.body2[pair])
     space.proj.evaluate(space.start_q)
@@ -212,27 +212,35 @@ def test_a_touch_lets_go_of_a_held_contact_its_placement_does_not_hold(
     space: StratifiedSpace, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """The node a touch's approach starts from (the node of the pose nearest the
-    placement) holds a finger on the block, and the placement is the hand's alone: the
-    finger is let go of first, so the approach does not hold it. An approach holds its
-    start's contacts, and from such a node it slid the finger along the block toward a
-    pose that drops it and ended stuck (T-block seeds 3000-3007: 146 of 226 approaches
-    from a node holding a contact)."""
+    placement) holds a link on the block, and the placement is the hand's alone: the link
+    is let go of first, so the approach does not hold it. An approach holds its start's
+    contacts, and from such a node it slid the link along the block toward a pose that
+    drops it and ended stuck (T-block seeds 3000-3007: 146 of 226 approaches from a node
+    holding a contact)."""
     from stratcli.planner import Planner
     from stratcli.space import Waypoint
 
     names = [p.name for p in space.pairs]
-    finger = names.index("push_finger:right_finger/tblock")
+    links = [names.index(f"push:link{k}/tblock") for k in (7, 6, 5, 4)]
     hand = names.index("push_hand")
     q0 = space.start_q.copy()
     desired = np.zeros(space.nv)
     desired[space.object_cols] = space.difference(q0, space.goal.apply(q0))[space.object_cols]
 
-    held = _placement(space, q0, finger, desired, admits=True)
+    rng = np.random.default_rng(0)
+    held, held_link = None, -1
+    for k in range(400):  # a link alone on the block, by projection (it need not push)
+        link = links[k % len(links)]
+        pr = space.project(space.perturb(rng, q0, 0.5), (link,), object_free=False)
+        if pr.converged and pr.active == (link,):
+            held, held_link = pr, link
+            break
+    assert held is not None
     touch = _placement(space, q0, hand, desired, admits=True)
     planner = Planner(space, seed=0)
     planner._add(-1, (Waypoint(space.state_at(q0), "start"),))
     j = planner._add(0, (Waypoint(space.state_at(held.q), "make"),))
-    assert planner.states[j].active == (finger,)
+    assert planner.states[j].active == (held_link,)
     monkeypatch.setattr(planner, "_pick_pairs", lambda pool, k: [hand])
     monkeypatch.setattr(space, "place_contact", lambda *a, **kw: touch)
     monkeypatch.setattr(planner, "_nearest", lambda q, among=None: j)
@@ -252,15 +260,15 @@ def test_a_touch_lets_go_of_a_held_contact_its_placement_does_not_hold(
     monkeypatch.setattr(space, "break_contact", breaking)
     monkeypatch.setattr(space, "within", moving)
     planner._touch_and_push(0, space.with_object_of(q0, space.goal.apply(q0)))
-    assert broken[:1] == [finger]
-    assert starts and all(finger not in a for a in starts)
+    assert broken[:1] == [held_link]
+    assert starts and all(held_link not in a for a in starts)
 
 
 def test_a_touch_needs_three_columns_to_pin_a_new_contact(
     space: StratifiedSpace, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """An arm holding the block with link 6 keeps only joint 7 free for a new contact,
-    and a point pin is three equations: the link-7, hand and finger contacts it moves
+    and a point pin is three equations: the link-7 and hand contacts it moves
     cannot be placed with it, so the touch returns before it draws a single pair (on
     T-block seed 3005 such touches failed 960 pins). With link 5 held, joints 6 and 7
     are too few as well; a free arm has all seven."""
@@ -269,13 +277,13 @@ def test_a_touch_needs_three_columns_to_pin_a_new_contact(
 
     names = [p.name for p in space.pairs]
     link5, link6 = names.index("push:link5/tblock"), names.index("push:link6/tblock")
-    finger = names.index("push_finger:right_finger/tblock")
+    gripper = names.index("push_hand")
     joint7 = space.model.joint("joint7").dofadr[0]
     assert space.free_cols([link6]).tolist() == [joint7]
     assert len(space.free_cols([link5])) == 2
-    assert not space.can_pin(finger, space.free_cols([link6]))
-    assert not space.can_pin(finger, space.free_cols([link5]))
-    assert space.can_pin(finger, space.robot_cols)
+    assert not space.can_pin(gripper, space.free_cols([link6]))
+    assert not space.can_pin(gripper, space.free_cols([link5]))
+    assert space.can_pin(gripper, space.robot_cols)
     q0 = space.start_q.copy()
     target = space.with_object_of(q0, space.goal.apply(q0))
     drawn = {}
@@ -293,23 +301,23 @@ def test_a_touch_needs_three_columns_to_pin_a_new_contact(
 def test_a_growth_touches_anew_from_a_free_node_where_the_nearest_cannot_add_one(
     space: StratifiedSpace, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """The pose's nearest node holds a finger on the block, its push fails, and no new
-    contact can be added to it (every arm joint moves the finger); the pose has a node
+    """The pose's nearest node holds the hand on the block, its push fails, and no new
+    contact can be added to it (every arm joint moves the hand); the pose has a node
     that holds nothing. The growth touches anew from that one: from the held node the
     touch returned at once and counted against the pose."""
     from stratcli.planner import Planner
     from stratcli.space import Segment, Waypoint
 
     names = [p.name for p in space.pairs]
-    finger = names.index("push_finger:right_finger/tblock")
+    gripper = names.index("push_hand")
     q0 = space.start_q.copy()
     target = space.with_object_of(q0, space.goal.apply(q0))
     desired = space.difference(q0, target)
-    pr = _placement(space, q0, finger, desired, admits=False)
+    pr = _placement(space, q0, gripper, desired, admits=False)
     planner = Planner(space, seed=0)
-    planner._add(-1, (Waypoint(space.state_at(pr.q), "start"),))  # node 0: the finger held
+    planner._add(-1, (Waypoint(space.state_at(pr.q), "start"),))  # node 0: the hand held
     planner._add(0, (Waypoint(space.state_at(q0), "break"),))  # node 1: nothing held
-    assert planner.states[0].active == (finger,) and planner.states[1].active == ()
+    assert planner.states[0].active == (gripper,) and planner.states[1].active == ()
     assert not planner._free_support(planner.states[0])[2]
     assert planner._free_support(planner.states[1])[2]
     touched: list[int] = []
@@ -317,3 +325,75 @@ def test_a_growth_touches_anew_from_a_free_node_where_the_nearest_cannot_add_one
     monkeypatch.setattr(planner, "_touch_and_push", lambda i, t: touched.append(i))
     planner._grow_object(target)
     assert touched == [1]
+
+
+def _tblock_error(edit: object) -> str:
+    """The message of the TaskError that building the T-block task edited by `edit` raises."""
+    import yaml
+
+    from stratcli.errors import TaskError
+    from stratcli.scene import build_scene
+    from stratcli.task import task_from_dict
+
+    data = yaml.safe_load(TASK.read_text())
+    edit(data)  # type: ignore[operator]
+    path = TASK.parent / "edited.yaml"
+    with pytest.raises(TaskError) as info:
+        build_scene(task_from_dict(data, path), path)
+    message = str(info.value)
+    assert message.startswith(f"{path}: ") and "\n" not in message
+    return message
+
+
+def _hand_entry(data: dict) -> tuple[int, dict]:  # type: ignore[type-arg]
+    k = next(k for k, p in enumerate(data["pairs"]) if p["name"] == "push_hand")
+    return k, data["pairs"][k]
+
+
+def test_attached_bodies_join_the_hand_side(space: StratifiedSpace) -> None:
+    """The hand's contact pair holds the fingers' geoms too: with the fingers locked the
+    gripper is one rigid body, and a contact moving from a finger onto the palm is no
+    break and make."""
+    m = space.model
+    pair = next(i for i, p in enumerate(space.pairs) if p.name == "push_hand")
+    spec = space.pairs[pair]
+    owners = {m.body(int(b)).name for b in m.geom_bodyid[list(spec.geom_ids1)]}
+    assert owners == {"hand", "left_finger", "right_finger"} and spec.body1 == "hand"
+    # the fingers' geoms, placed in the hand's frame once, stay there at any arm pose
+    fingers = [g for g in spec.geom_ids1 if m.body(int(m.geom_bodyid[g])).name != "hand"]
+    hand = m.body("hand").id
+    local = space._in_frame(hand, fingers)
+    rng = np.random.default_rng(0)
+    geo = space.geo
+    for _ in range(5):
+        geo.set_qpos(space.random_config(rng, space.start_q))
+        d = geo.data
+        world = d.xpos[hand] + local @ d.xmat[hand].reshape(3, 3).T
+        assert np.allclose(world, d.geom_xpos[fingers], atol=1e-9)
+
+
+def test_attached_needs_locked_joints_and_one_body() -> None:
+    def unlocked(data: dict) -> None:  # type: ignore[type-arg]
+        del data["lock"]["finger_joint1"]
+
+    message = _tblock_error(unlocked)
+    assert ".attached1[0]:" in message and "finger_joint1" in message and "lock" in message
+
+    def several(data: dict) -> None:  # type: ignore[type-arg]
+        data["pairs"][0]["attached1"] = ["hand"]  # body1 is link[1-7]
+
+    message = _tblock_error(several)
+    assert "pairs[0].body1:" in message and "expected one body" in message
+
+    def elsewhere(data: dict) -> None:  # type: ignore[type-arg]
+        _hand_entry(data)[1]["attached1"] = ["link3"]
+
+    k = _hand_entry(yaml_task())[0]
+    message = _tblock_error(elsewhere)
+    assert f"pairs[{k}].attached1[0]:" in message and "below 'hand'" in message
+
+
+def yaml_task() -> dict:  # type: ignore[type-arg]
+    import yaml
+
+    return yaml.safe_load(TASK.read_text())  # type: ignore[no-any-return]
