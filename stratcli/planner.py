@@ -509,8 +509,18 @@ class Planner:
         # 146 of 226 approaches from a node holding a contact). T-block, fresh seeds
         # 3100-3295, 30 s, side by side: median 2.00 s against 2.72 s, faster on 128 of
         # the 192, geometric mean of the time ratio 0.71
+        # so is a contact held on another face than the placement's, where the contact
+        # keeps its face (`keep_face`): a slide to the placement would end at the edge.
+        # T-block, fresh seeds 3900-3995, 30 s, side by side: see docs/planner.md
+        placed_faces = dict(s.faces_at(q_contact, contact_set))
         for _ in range(len(start.active)):
-            extra = [p for p in start.active if p not in contact_set]
+            held_faces = dict(start.faces)
+            extra = [
+                p
+                for p in start.active
+                if p not in contact_set
+                or (p in placed_faces and not held_faces.get(p, -1) & placed_faces[p])
+            ]
             if not extra:
                 break
             seg = self._let_go(start, extra[0], extra)

@@ -846,6 +846,16 @@ class StratifiedSpace:
         key = tuple(sorted(active))
         return State(q.copy(), key, anchors, self.faces_kept((), key) or ())
 
+    def faces_at(
+        self, q: np.ndarray, active: tuple[int, ...] | list[int]
+    ) -> tuple[tuple[int, int], ...]:
+        """The faces each keep_face pair of `active` lies on at q (evaluated there only
+        where some pair keeps its face); () where none does."""
+        if not self._keep_face:
+            return ()
+        self.proj.evaluate(q)
+        return self.faces_kept((), active) or ()
+
     def faces_kept(
         self, before: tuple[tuple[int, int], ...], active: tuple[int, ...] | list[int]
     ) -> tuple[tuple[int, int], ...] | None:

@@ -264,6 +264,54 @@ def test_a_touch_lets_go_of_a_held_contact_its_placement_does_not_hold(
     assert starts and all(held_link not in a for a in starts)
 
 
+def test_a_touch_lets_go_of_a_contact_held_on_another_face(
+    space: StratifiedSpace, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The approach's start holds the hand on one face of the T and the placement puts
+    the hand on another: the contact keeps its face, so a slide there would end at the
+    edge. The hand is let go of first and approaches the placement instead of sliding."""
+    from stratcli.planner import Planner
+    from stratcli.space import State, Waypoint
+
+    hand = [p.name for p in space.pairs].index("push_hand")
+    q0 = space.start_q.copy()
+    desired = np.zeros(space.nv)
+    desired[space.object_cols] = space.difference(q0, space.goal.apply(q0))[space.object_cols]
+    touch = _placement(space, q0, hand, desired, admits=True)
+    placed = dict(space.faces_at(touch.q, touch.active))[hand]
+    # the hand held on a face the placement is not on: a placement elsewhere, its face
+    # set to one plane outside the placement's (a mask the held contact may have come
+    # down to while it slid along that face)
+    held = _placement(space, q0, hand, -desired, admits=False)
+    other = next(b for b in range(32) if not (1 << b) & placed)
+    planner = Planner(space, seed=0)
+    planner._add(-1, (Waypoint(space.state_at(q0), "start"),))
+    at = space.state_at(held.q)
+    assert at.active == (hand,)
+    j = planner._add(0, (Waypoint(State(at.q, at.active, (), ((hand, 1 << other),)), "make"),))
+    monkeypatch.setattr(planner, "_pick_pairs", lambda pool, k: [hand])
+    monkeypatch.setattr(space, "place_contact", lambda *a, **kw: touch)
+    monkeypatch.setattr(planner, "_nearest", lambda q, among=None: j)
+    broken: list[int] = []
+    slides: list[tuple[int, ...]] = []
+    break_contact, within = space.break_contact, space.within
+
+    def breaking(state, pair):  # type: ignore[no-untyped-def]
+        broken.append(pair)
+        return break_contact(state, pair)
+
+    def moving(state, target, **kw):  # type: ignore[no-untyped-def]
+        if kw.get("avoid") is None and kw.get("object_free") is False:
+            slides.append(state.active)  # a slide
+        return within(state, target, **kw)
+
+    monkeypatch.setattr(space, "break_contact", breaking)
+    monkeypatch.setattr(space, "within", moving)
+    planner._touch_and_push(0, space.with_object_of(q0, space.goal.apply(q0)))
+    assert broken[:1] == [hand]
+    assert not slides
+
+
 def test_a_touch_needs_three_columns_to_pin_a_new_contact(
     space: StratifiedSpace, monkeypatch: pytest.MonkeyPatch
 ) -> None:
