@@ -30,6 +30,7 @@ _CONE_REL_SLACK = 2e-3  # cone slack relative to |v|
 _CONE_ABS_SLACK = 1e-7  # [m]
 _DEGENERATE = 1e-9  # witness points closer than this give no normal [m]
 _KEEP = 50  # violation messages kept in the report
+_PUSH_NORMAL = 0.15  # a face counts for keep_face where passive motions reach this of its normal
 _MOVES = ("free", "within", "make", "break")
 _STATUSES = ("solved", "time_limit", "node_limit", "failed")
 
@@ -200,9 +201,9 @@ class _Checker:
         self.by_name: dict[str, _Pair] = {}
         self.passive_dofs = np.zeros(0, dtype=int)
         self.locked: list[tuple[str, int, float]] = []  # (joint name, qpos address, value)
-        # keep_face pairs: pair name -> its position in `pairs` and its object side's box
-        # faces (geom, axis, sign, plane)
-        self.faces: dict[str, tuple[int, list[tuple[int, int, float, int]]]] = {}
+        # keep_face pairs: pair name -> its position in `pairs`, its object side's box
+        # faces (geom, axis, sign, plane), and the planes a contact can push on (a mask)
+        self.faces: dict[str, tuple[int, list[tuple[int, int, float, int]], int]] = {}
         self.on_faces: dict[str, int] = {}  # planes a held keep_face contact has kept so far
 
     def bad(self, message: str) -> None:
@@ -342,7 +343,19 @@ class _Checker:
                         ids = [len(planes)]
                         planes.append((n_body, off))
                     faces.append((g, axis, sign, ids[0]))
-        self.faces[name] = (self.pairs.index(pair), faces)
+        # the planes a contact can push on: where the passive coordinates move the face's
+        # centre along its normal (not the top of a planar block: a contact there neither
+        # pushes nor pulls, and it may not carry the contact from one side to another)
+        push = 0
+        for g, axis, sign, plane in faces:
+            rg = d.geom_xmat[g].reshape(3, 3)
+            n = sign * rg[:, axis]
+            centre = d.geom_xpos[g] + float(m.geom_size[g, axis]) * n
+            local = rb.T @ (centre - d.xpos[body])
+            Jo = self._motion_range(m.qpos0.copy(), body, local)
+            if float(np.linalg.norm(effective_normal(Jo, n))) >= _PUSH_NORMAL:
+                push |= 1 << plane
+        self.faces[name] = (self.pairs.index(pair), faces, push)
 
     # --- evaluation ----------------------------------------------------------------------
 
@@ -471,7 +484,7 @@ class _Checker:
         waypoints it is held, never run out."""
         listed = set(active)
         kept: dict[str, int] = {}
-        for name, (i, faces) in self.faces.items():
+        for name, (i, faces, push) in self.faces.items():
             if name not in listed or ev is None:
                 continue
             pair = self.pairs[i]
@@ -486,7 +499,14 @@ class _Checker:
                 ):
                     on |= 1 << plane
             before = self.on_faces.get(name)
-            now = on if before is None else before & on
+            # only the faces it can push on count; on none of them (the top of a planar
+            # block) it keeps those it had
+            pushed = on & push
+            if on and not pushed:
+                if before is not None:
+                    kept[name] = before
+                continue
+            now = pushed if before is None else before & pushed
             if now == 0:
                 if before is None:
                     self.bad(
@@ -499,7 +519,7 @@ class _Checker:
                         f"moves onto another face of the object while held (a face change "
                         f"must break the contact and make it again)"
                     )
-                now = on
+                now = pushed
             kept[name] = now
         self.on_faces = kept
 

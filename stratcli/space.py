@@ -24,6 +24,8 @@ _APART_TOLS = 10.0  # an apart pair is queried within this many contact toleranc
 _LIFT_STEPS = 4.0  # a sticking contact's first step off its point, in steps
 _BOX = int(mujoco.mjtGeom.mjGEOM_BOX)
 _PUSH_DIRS = 8  # fixed directions a push may turn toward (see _push_direction)
+# a face plane counts for keep_face where the object's motions reach this much of its normal
+_PUSH_NORMAL = 0.15
 
 __all__ = ["Segment", "Waypoint", "StratifiedSpace"]
 
@@ -229,6 +231,7 @@ class StratifiedSpace:
         # pairs whose held contact keeps one face of the object's boxes: each one's faces
         # and the body they are on
         self._keep_face: dict[int, tuple[int, BoxFaces]] = {}
+        self._push_planes: dict[int, int] = {}  # keep_face pair -> planes it can push on
         for i, p in enumerate(scene.pairs):
             if p.keep_face and self.object_side[i]:
                 side = int(self.object_side[i])
@@ -236,6 +239,7 @@ class StratifiedSpace:
                 faces = box_faces(m, list(geoms))
                 if faces is not None:
                     self._keep_face[i] = (int(body), faces)
+                    self._push_planes[i] = self._pushable_planes(int(body), faces)
         self.proj.object_col_mask = self._is_object_col.copy()
         self.proj.robot_pairs = self.robot_pair.copy()
         self._jac = np.zeros((3, self.nv))
@@ -261,6 +265,28 @@ class StratifiedSpace:
         if self.object_side[pair] == 2:
             return int(self.geo.body1[pair]), list(p.geom_ids1)
         return int(self.geo.body2[pair]), list(p.geom_ids2)
+
+    def _pushable_planes(self, body: int, faces: BoxFaces) -> int:
+        """Bit mask of the face planes of `body`'s boxes that a contact can push on: those
+        whose normal the object's coordinates can move the face's centre along, by at
+        least `_PUSH_NORMAL` of its length (at the start). The top and the bottom of a
+        planar block are not: a contact there neither pushes nor pulls (`_cone_data`)."""
+        geo = self.geo
+        geo.set_qpos(self.start_q)
+        R = geo.data.xmat[body].reshape(3, 3)
+        x = geo.data.xpos[body]
+        mask = 0
+        for j in range(len(faces.half)):
+            for a in range(3):
+                for k, sign in enumerate((1.0, -1.0)):
+                    n_body = sign * faces.rot[j][:, a]
+                    c_body = faces.centre[j] + faces.half[j, a] * n_body
+                    Jo = geo.point_jacobian(body, x + R @ c_body)[:, self.object_cols]
+                    n = R @ n_body
+                    n_eff = Jo @ np.linalg.lstsq(Jo, n, rcond=1e-9)[0]
+                    if _norm(n_eff) >= _PUSH_NORMAL:
+                        mask |= 1 << int(faces.plane[j, a, k])
+        return mask
 
     def _in_frame(self, body: int, geoms: list[int]) -> np.ndarray:
         """Positions (k, 3) of `geoms` in `body`'s frame: their own offsets where they are
@@ -877,6 +903,15 @@ class StratifiedSpace:
             on = face_mask(
                 faces, geo.to_local(body, p2 if self.object_side[i] == 2 else p1), self.contact_tol
             )
+            # only the faces it can push on: a contact on the top of a planar block keeps
+            # the faces it had (none where it was made there) and may not carry the top
+            # from one side to another. With the top counted, the hand's contact (along
+            # the T's top edge nearly everywhere) passed over it from side to side
+            on &= self._push_planes[i]
+            if on == 0:
+                if i in old:
+                    out.append((i, old[i]))
+                continue
             if i in old:
                 on &= old[i]
             if on == 0:

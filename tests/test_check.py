@@ -573,6 +573,52 @@ def test_a_contact_that_keeps_its_face_may_not_slide_onto_the_next(
         assert report.ok, report.violations
 
 
+# The disc pusher of PUSH free to rise as well: qpos = (px, py, pz, bx, by, byaw).
+PUSH_UP = PUSH.replace(
+    '<joint name="py" type="slide" axis="0 1 0"/>',
+    '<joint name="py" type="slide" axis="0 1 0"/><joint name="pz" type="slide" axis="0 0 1"/>',
+)
+
+
+def over_the_top_plan(*, to_other_side: bool) -> Plan:
+    """Touch the block on the edge of its -x face and its top, slide along the top and,
+    with `to_other_side`, round onto the edge of its +x face; the block stays put. The top
+    cannot be pushed on (the block moves in the plane), so it carries no contact from one
+    side to the other: on the top the contact keeps the -x face it had."""
+    r, top = 0.0155, 0.025  # heights from the block's centre, the pusher's too
+    path = [
+        (-0.05 - r * math.sin(math.radians(a)), top + r * math.cos(math.radians(a)))
+        for a in (45, 20, 0)
+    ]
+    path += [(-0.04 + 0.01 * k, top + r) for k in range(9)]
+    if to_other_side:
+        path += [
+            (0.05 + r * math.sin(math.radians(a)), top + r * math.cos(math.radians(a)))
+            for a in (0, 30, 60, 90)
+        ]
+    waypoints = [wp([-0.2, 0.0, 0.1, 0.0, 0.0, 0.0], [], "start")]
+    waypoints += [
+        wp([x, 0.0, z, 0.0, 0.0, 0.0], ["push"], "make" if k == 0 else "within")
+        for k, (x, z) in enumerate(path)
+    ]
+    x, z = path[-1]
+    waypoints.append(wp([x + 0.05, 0.0, z + 0.05, 0.0, 0.0, 0.0], [], "break"))
+    return make_plan(
+        waypoints,
+        [record(PUSH_UP, "push", "pusher", "block", support=True, keep_face=True)],
+        GoalRecord(),
+        passive_joints=["bx", "by", "byaw"],
+        min_contacts=1,
+    )
+
+
+def test_the_top_of_a_planar_block_carries_no_contact_to_another_face(tmp_path: Path) -> None:
+    report = run(tmp_path, over_the_top_plan(to_other_side=False), PUSH_UP)
+    assert report.ok, report.violations
+    report = run(tmp_path, over_the_top_plan(to_other_side=True), PUSH_UP)
+    only(report, "pair 'push' keeps its face", "onto another face")
+
+
 def test_a_plan_without_keep_face_reads_as_not_keeping_it(tmp_path: Path) -> None:
     plan = corner_plan(keep_face=True, onto_next_face=True)
     path = tmp_path / "plans" / "plan.json"
