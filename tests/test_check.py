@@ -541,16 +541,23 @@ def corner_plan(*, keep_face: bool, onto_next_face: bool) -> Plan:
         for a in (0, 30, 60, 90)
     ]
     path = [[-0.0655, 0.0], *arc] + ([[-0.03, 0.025 + r]] if onto_next_face else [])
-    waypoints = [wp([-0.2, 0.0, 0.0, 0.0, 0.0], [], "start")]
-    waypoints += [
-        wp([x, y, 0.0, 0.0, 0.0], ["push"], "make" if k == 0 else "within")
-        for k, (x, y) in enumerate(path)
-    ]
     x, y = path[-1]
-    waypoints.append(wp([x, y + 0.05, 0.0, 0.0, 0.0], [], "break"))
+    held = [[px, py, 0.0, 0.0, 0.0] for px, py in path]
+    leave = [x, y + 0.05, 0.0, 0.0, 0.0]
+    return held_plan(PUSH, [-0.2, 0.0, 0.0, 0.0, 0.0], held, leave, keep_face)
+
+
+def held_plan(
+    xml: str, start: list[float], held: list[list[float]], leave: list[float], keep_face: bool
+) -> Plan:
+    """From `start`, the pusher's contact with the still block made at the first of `held`,
+    held through them, and let go at `leave`."""
+    waypoints = [wp(start, [], "start")]
+    waypoints += [wp(q, ["push"], "make" if k == 0 else "within") for k, q in enumerate(held)]
+    waypoints.append(wp(leave, [], "break"))
     return make_plan(
         waypoints,
-        [record(PUSH, "push", "pusher", "block", support=True, keep_face=keep_face)],
+        [record(xml, "push", "pusher", "block", support=True, keep_face=keep_face)],
         GoalRecord(),
         passive_joints=["bx", "by", "byaw"],
         min_contacts=1,
@@ -596,20 +603,10 @@ def over_the_top_plan(*, to_other_side: bool) -> Plan:
             (0.05 + r * math.sin(math.radians(a)), top + r * math.cos(math.radians(a)))
             for a in (0, 30, 60, 90)
         ]
-    waypoints = [wp([-0.2, 0.0, 0.1, 0.0, 0.0, 0.0], [], "start")]
-    waypoints += [
-        wp([x, 0.0, z, 0.0, 0.0, 0.0], ["push"], "make" if k == 0 else "within")
-        for k, (x, z) in enumerate(path)
-    ]
     x, z = path[-1]
-    waypoints.append(wp([x + 0.05, 0.0, z + 0.05, 0.0, 0.0, 0.0], [], "break"))
-    return make_plan(
-        waypoints,
-        [record(PUSH_UP, "push", "pusher", "block", support=True, keep_face=True)],
-        GoalRecord(),
-        passive_joints=["bx", "by", "byaw"],
-        min_contacts=1,
-    )
+    held = [[px, 0.0, pz, 0.0, 0.0, 0.0] for px, pz in path]
+    leave = [x + 0.05, 0.0, z + 0.05, 0.0, 0.0, 0.0]
+    return held_plan(PUSH_UP, [-0.2, 0.0, 0.1, 0.0, 0.0, 0.0], held, leave, True)
 
 
 def test_the_top_of_a_planar_block_carries_no_contact_to_another_face(tmp_path: Path) -> None:

@@ -9,6 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from stratcli.planner import Planner
 from stratcli.projection import Projection
 from stratcli.scene import load_scene
 from stratcli.space import StratifiedSpace
@@ -156,12 +157,33 @@ def test_push_direction_keeps_an_admissible_motion_and_steers_one_that_is_not(
     assert kept + steered >= 5
 
 
-def test_a_push_that_keeps_its_contact_set_seldom_closes_another(space: StratifiedSpace) -> None:
+def _three_pair_space() -> StratifiedSpace:
+    """The T-block with the hand and each finger as a pair of its own (as the task had them
+    until 309fb8e) and no face kept: a finger's contact often closes the other finger's."""
+    from stratcli.scene import build_scene
+    from stratcli.task import task_from_dict
+
+    data = yaml_task()
+    pairs = []
+    for p in data["pairs"]:
+        p.pop("keep_face", None)
+        if "attached1" in p:
+            del p["attached1"]
+            pairs += [p, {**p, "name": p["name"].replace("hand", "finger"), "body1": "*_finger"}]
+        else:
+            pairs.append(p)
+    data["pairs"] = pairs
+    path = TASK.parent / "three_pairs.yaml"
+    return StratifiedSpace(build_scene(task_from_dict(data, path), path))
+
+
+def test_a_push_that_keeps_its_contact_set_seldom_closes_another() -> None:
     """`planner.push_keeps_contacts`: from the tree's one-contact nodes, pushing toward the
     goal closes a second robot–block contact in far fewer pushes than a plain push does,
-    and moves the block about as often."""
-    from stratcli.planner import Planner
-
+    and moves the block about as often. With the fingers as pairs of their own (the
+    gripper as one pair closes few second contacts: a finger and the palm are one)."""
+    space = _three_pair_space()
+    assert len(space.pairs) == 36
     planner = Planner(space, seed=0)
     planner.solve(time_limit=30)
     nodes = [st for st in planner.states if len(st.active) == 1]
@@ -217,7 +239,6 @@ def test_a_touch_lets_go_of_a_held_contact_its_placement_does_not_hold(
     contacts, and from such a node it slid the link along the block toward a pose that
     drops it and ended stuck (T-block seeds 3000-3007: 146 of 226 approaches from a node
     holding a contact)."""
-    from stratcli.planner import Planner
     from stratcli.space import Waypoint
 
     names = [p.name for p in space.pairs]
@@ -241,27 +262,44 @@ def test_a_touch_lets_go_of_a_held_contact_its_placement_does_not_hold(
     planner._add(-1, (Waypoint(space.state_at(q0), "start"),))
     j = planner._add(0, (Waypoint(space.state_at(held.q), "make"),))
     assert planner.states[j].active == (held_link,)
-    monkeypatch.setattr(planner, "_pick_pairs", lambda pool, k: [hand])
+    broken, moves = _touch_from(space, monkeypatch, planner, j, hand, touch)
+    starts = [a for kind, a in moves if kind == "approach"]
+    assert broken[:1] == [held_link]
+    assert starts and all(held_link not in a for a in starts)
+
+
+def _touch_from(
+    space: StratifiedSpace,
+    monkeypatch: pytest.MonkeyPatch,
+    planner: Planner,
+    j: int,
+    pair: int,
+    touch: Projection,
+) -> tuple[list[int], list[tuple[str, tuple[int, ...]]]]:
+    """Run a touch from node 0 toward the goal whose one placement is `touch` (of `pair`)
+    and whose approach starts at node j: the pairs it broke, and each move it made toward
+    the placement ("approach" or "slide") with the active set that move started from."""
+    monkeypatch.setattr(planner, "_pick_pairs", lambda pool, k: [pair])
     monkeypatch.setattr(space, "place_contact", lambda *a, **kw: touch)
     monkeypatch.setattr(planner, "_nearest", lambda q, among=None: j)
     broken: list[int] = []
-    starts: list[tuple[int, ...]] = []
+    moves: list[tuple[str, tuple[int, ...]]] = []
     break_contact, within = space.break_contact, space.within
 
-    def breaking(state, pair):  # type: ignore[no-untyped-def]
-        broken.append(pair)
-        return break_contact(state, pair)
+    def breaking(state, p):  # type: ignore[no-untyped-def]
+        broken.append(p)
+        return break_contact(state, p)
 
     def moving(state, target, **kw):  # type: ignore[no-untyped-def]
-        if kw.get("avoid") is not None and kw.get("object_free") is False:
-            starts.append(state.active)  # an approach
+        if kw.get("object_free") is False:
+            moves.append(("approach" if kw.get("avoid") is not None else "slide", state.active))
         return within(state, target, **kw)
 
     monkeypatch.setattr(space, "break_contact", breaking)
     monkeypatch.setattr(space, "within", moving)
+    q0 = space.start_q
     planner._touch_and_push(0, space.with_object_of(q0, space.goal.apply(q0)))
-    assert broken[:1] == [held_link]
-    assert starts and all(held_link not in a for a in starts)
+    return broken, moves
 
 
 def test_a_touch_lets_go_of_a_contact_held_on_another_face(
@@ -270,7 +308,6 @@ def test_a_touch_lets_go_of_a_contact_held_on_another_face(
     """The approach's start holds the hand on one face of the T and the placement puts
     the hand on another: the contact keeps its face, so a slide there would end at the
     edge. The hand is let go of first and approaches the placement instead of sliding."""
-    from stratcli.planner import Planner
     from stratcli.space import State, Waypoint
 
     hand = [p.name for p in space.pairs].index("push_hand")
@@ -289,27 +326,9 @@ def test_a_touch_lets_go_of_a_contact_held_on_another_face(
     at = space.state_at(held.q)
     assert at.active == (hand,)
     j = planner._add(0, (Waypoint(State(at.q, at.active, (), ((hand, 1 << other),)), "make"),))
-    monkeypatch.setattr(planner, "_pick_pairs", lambda pool, k: [hand])
-    monkeypatch.setattr(space, "place_contact", lambda *a, **kw: touch)
-    monkeypatch.setattr(planner, "_nearest", lambda q, among=None: j)
-    broken: list[int] = []
-    slides: list[tuple[int, ...]] = []
-    break_contact, within = space.break_contact, space.within
-
-    def breaking(state, pair):  # type: ignore[no-untyped-def]
-        broken.append(pair)
-        return break_contact(state, pair)
-
-    def moving(state, target, **kw):  # type: ignore[no-untyped-def]
-        if kw.get("avoid") is None and kw.get("object_free") is False:
-            slides.append(state.active)  # a slide
-        return within(state, target, **kw)
-
-    monkeypatch.setattr(space, "break_contact", breaking)
-    monkeypatch.setattr(space, "within", moving)
-    planner._touch_and_push(0, space.with_object_of(q0, space.goal.apply(q0)))
+    broken, moves = _touch_from(space, monkeypatch, planner, j, hand, touch)
     assert broken[:1] == [hand]
-    assert not slides
+    assert moves and all(kind == "approach" for kind, _a in moves)
 
 
 def test_a_touch_needs_three_columns_to_pin_a_new_contact(
@@ -320,7 +339,6 @@ def test_a_touch_needs_three_columns_to_pin_a_new_contact(
     cannot be placed with it, so the touch returns before it draws a single pair (on
     T-block seed 3005 such touches failed 960 pins). With link 5 held, joints 6 and 7
     are too few as well; a free arm has all seven."""
-    from stratcli.planner import Planner
     from stratcli.space import State, Waypoint
 
     names = [p.name for p in space.pairs]
@@ -353,7 +371,6 @@ def test_a_growth_touches_anew_from_a_free_node_where_the_nearest_cannot_add_one
     contact can be added to it (every arm joint moves the hand); the pose has a node
     that holds nothing. The growth touches anew from that one: from the held node the
     touch returned at once and counted against the pose."""
-    from stratcli.planner import Planner
     from stratcli.space import Segment, Waypoint
 
     names = [p.name for p in space.pairs]
