@@ -906,12 +906,14 @@ class StratifiedSpace:
             # only the faces it can push on: a contact on the top of a planar block keeps
             # the faces it had (none where it was made there) and may not carry the top
             # from one side to another. With the top counted, the hand's contact (along
-            # the T's top edge nearly everywhere) passed over it from side to side
-            on &= self._push_planes[i]
-            if on == 0:
+            # the T's top edge nearly everywhere) passed over it from side to side. A
+            # point on no face at all runs out, as `strat check` (rule 10) has it
+            pushed = on & self._push_planes[i]
+            if on and not pushed:
                 if i in old:
                     out.append((i, old[i]))
                 continue
+            on = pushed
             if i in old:
                 on &= old[i]
             if on == 0:

@@ -462,3 +462,23 @@ def yaml_task() -> dict:  # type: ignore[type-arg]
     import yaml
 
     return yaml.safe_load(TASK.read_text())  # type: ignore[no-any-return]
+
+
+def test_faces_kept_leave_out_the_top_but_not_a_point_on_no_face(
+    space: StratifiedSpace, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A held contact on the T's top alone keeps the side face it had; one whose point
+    lies on no face at all runs out (None), as `strat check` rule 10 has it."""
+    import stratcli.space as space_module
+
+    hand = [p.name for p in space.pairs].index("push_hand")
+    push = space._push_planes[hand]
+    top = next(b for b in range(32) if (1 << b) & ~push & ((1 << 10) - 1))
+    side = next(b for b in range(32) if (1 << b) & push)
+    space.proj.evaluate(space.start_q)
+    before = ((hand, 1 << side),)
+    monkeypatch.setattr(space_module, "face_mask", lambda *a: 1 << top)
+    assert space.faces_kept(before, (hand,)) == before
+    assert space.faces_kept((), (hand,)) == ()
+    monkeypatch.setattr(space_module, "face_mask", lambda *a: 0)
+    assert space.faces_kept(before, (hand,)) is None
