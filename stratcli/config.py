@@ -81,6 +81,12 @@ class PlannerConfig(BaseModel):
         " along the object where another of its bodies comes near it and stops short of"
         " touching it; a push that cannot take one step so lets the other contact close",
     )
+    push_follows: bool = Field(
+        False,
+        description="a push moves the robot so that each held contact's robot point follows"
+        " its object point (no slip): the contact stays where it was made on the object;"
+        " false: the least robot motion that keeps the contacts closed, the contact sliding",
+    )
     object_focus: float = Field(
         0.7,
         ge=0,

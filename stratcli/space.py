@@ -1183,7 +1183,12 @@ class StratifiedSpace:
                 if d_obj is None:
                     return Segment(tuple(wps), "cone")
                 d = P @ d_obj
-                d = self._slide(rows.J, phi, d, d_obj, cols, steer_winv, active, slide_avoid)
+                if cfg.push_follows:
+                    # held surfaces (the table under the hand) bend the followed motion
+                    # least: it is what the slide projects, not the object motion alone
+                    d = self._follow(d, active, cols, winv)
+                want = d if cfg.push_follows else d_obj
+                d = self._slide(rows.J, phi, d, want, cols, steer_winv, active, slide_avoid)
             nrm = math.sqrt(float(d @ (d / winv)))
             if nrm < 1e-3 * cfg.step:
                 return Segment(tuple(wps), "reached" if dist < cfg.step else "stuck")
@@ -1265,6 +1270,42 @@ class StratifiedSpace:
             if pr.active != active:
                 return Segment(tuple(wps), "contact")
         return Segment(tuple(wps), "steps")
+
+    def _follow(
+        self, d: np.ndarray, active: tuple[int, ...], cols: np.ndarray, winv: np.ndarray
+    ) -> np.ndarray:
+        """The push step d (over `cols`) with its robot part replaced by the least
+        W-norm robot motion that moves each held contact's robot point as its object
+        point moves (no slip): the contact stays where it was made on the object, and
+        does not slide off its face while the object turns."""
+        geo = self.geo
+        oc = self._is_object_col[cols]
+        rc = ~oc
+        if not rc.any():
+            return d
+        A_rows, b_rows = [], []
+        for i in active:
+            side = int(self.object_side[i])
+            if not self.support[i] or not side:
+                continue
+            p1, p2, _n = geo.witness(i)
+            p_obj, p_rob = (p2, p1) if side == 2 else (p1, p2)
+            b_obj = int(geo.body2[i] if side == 2 else geo.body1[i])
+            rel = geo.point_jacobian(self._robot_side(i)[0], p_rob)[:, cols]
+            rel -= geo.point_jacobian(b_obj, p_obj)[:, cols]
+            A_rows.append(rel[:, rc])
+            b_rows.append(-(rel[:, oc] @ d[oc]))
+        if not A_rows:
+            return d
+        A, b = np.vstack(A_rows), np.concatenate(b_rows)
+        AW = A * winv[rc]
+        try:
+            y = np.linalg.lstsq(AW @ A.T, b, rcond=1e-9)[0]
+        except np.linalg.LinAlgError:
+            return d
+        out = d.copy()
+        out[rc] = AW.T @ y
+        return out
 
     def _free_step(self, phi: np.ndarray, u: np.ndarray, cols: np.ndarray) -> float:
         """Length of a step of the robot alone along the unit direction u (over `cols`,

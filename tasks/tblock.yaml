@@ -74,6 +74,11 @@ planner:
   # Measured (48 seeds, 20 s, each seed run with and without back to back): 47/48,
   # median 1.63 s, against 46/48, 1.87 s (the cube: no different, so not set there)
   free_stride: 4
+  # a push moves the gripper's contact point with the block's, so the contact stays
+  # where it was made and does not slide off its face as the block turns (a face kept
+  # ends a push at its edge). Fresh seeds 4800-4895, 60 s, side by side with cores
+  # swapped per half, every plan re-checked (scratch runs): see docs/planner.md
+  push_follows: true
   time_limit: 30.0
   cutoff: 0.05
   # most growths push the block along its guide (measured: 0.9 solved 24/24 of a

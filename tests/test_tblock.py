@@ -157,6 +157,62 @@ def test_push_direction_keeps_an_admissible_motion_and_steers_one_that_is_not(
     assert kept + steered >= 5
 
 
+def _robot_point_on_object(
+    space: StratifiedSpace, q0: np.ndarray, q: np.ndarray, pair: int
+) -> np.ndarray:
+    """Where the robot's material point that touches at q0 (its witness point of `pair`)
+    lies at q, in the object body's frame."""
+    geo = space.geo
+    space.proj.evaluate(q0)
+    p1, p2, _n = geo.witness(pair)
+    side = int(space.object_side[pair])
+    b_obj = int(geo.body2[pair] if side == 2 else geo.body1[pair])
+    b_rob = int(geo.body1[pair] if side == 2 else geo.body2[pair])
+    local = geo.to_local(b_rob, p1 if side == 2 else p2)
+    space.proj.evaluate(q)
+    return geo.to_local(b_obj, geo.to_world(b_rob, local))
+
+
+def test_a_push_that_follows_keeps_its_contact_where_it_was_made(
+    space: StratifiedSpace,
+) -> None:
+    """`planner.push_follows`: from the tree's one-contact nodes, a push moves the
+    robot's contact point with the object's, so the contact stays where it was made on
+    the block; the least robot motion that keeps the contact closed lets it slide across
+    the face as the block moves and turns."""
+    planner = Planner(space, seed=0)
+    planner.solve(time_limit=30)
+    nodes = [st for st in planner.states if len(st.active) == 1 and space.support[st.active[0]]]
+    assert len(nodes) >= 10
+    slip: dict[bool, list[float]] = {False: [], True: []}
+    cfg = space.cfg
+    try:
+        for st in nodes[:40]:
+            (pair,) = st.active
+            segs = {}
+            for follow in (False, True):
+                space.cfg = cfg.model_copy(update={"push_follows": follow})
+                segs[follow] = space.within(
+                    st, space.goal.apply(st.q), max_steps=4, drive_object=True
+                )
+            if not all(
+                s.waypoints and s.waypoints[-1].state.active == st.active for s in segs.values()
+            ):
+                continue
+            start = _robot_point_on_object(space, st.q, st.q, pair)
+            for follow, seg in segs.items():
+                end = seg.waypoints[-1].state.q
+                moved = space.object_distance(st.q, end)
+                drift = float(
+                    np.linalg.norm(_robot_point_on_object(space, st.q, end, pair) - start)
+                )
+                slip[follow].append(drift / max(moved, 1e-9))
+    finally:
+        space.cfg = cfg
+    assert len(slip[True]) >= 8
+    assert np.median(slip[True]) < 0.3 * np.median(slip[False])
+
+
 def _three_pair_space() -> StratifiedSpace:
     """The T-block with the hand and each finger as a pair of its own (as the task had them
     until 309fb8e) and no face kept: a finger's contact often closes the other finger's."""
