@@ -1184,9 +1184,10 @@ class StratifiedSpace:
                     return Segment(tuple(wps), "cone")
                 d = P @ d_obj
                 if cfg.push_follows:
-                    # held surfaces (the table under the hand) bend the followed motion
-                    # least: it is what the slide projects, not the object motion alone
                     d = self._follow(d, active, cols, winv)
+                # a surface held on the way (the table under the hand) bends the followed
+                # motion least: the slide projects it, not the object motion alone, which
+                # would throw the following away wherever the robot is near such a surface
                 want = d if cfg.push_follows else d_obj
                 d = self._slide(rows.J, phi, d, want, cols, steer_winv, active, slide_avoid)
             nrm = math.sqrt(float(d @ (d / winv)))

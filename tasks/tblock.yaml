@@ -77,7 +77,9 @@ planner:
   # a push moves the gripper's contact point with the block's, so the contact stays
   # where it was made and does not slide off its face as the block turns (a face kept
   # ends a push at its edge). Fresh seeds 4800-4895, 60 s, side by side with cores
-  # swapped per half, every plan re-checked (scratch runs): see docs/planner.md
+  # swapped per half (scratch runs, 12 of the plans re-checked with strat check): 96/96
+  # both, median makes / breaks 8 / 7 against 11 / 10, time ratio 0.77 (90 % bootstrap
+  # 0.67-0.89); docs/planner.md
   push_follows: true
   time_limit: 30.0
   cutoff: 0.05
