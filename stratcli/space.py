@@ -1183,12 +1183,12 @@ class StratifiedSpace:
                 if d_obj is None:
                     return Segment(tuple(wps), "cone")
                 d = P @ d_obj
+                want = d_obj
                 if cfg.push_follows:
-                    d = self._follow(d, active, cols, winv)
-                # a surface held on the way (the table under the hand) bends the followed
-                # motion least: the slide projects it, not the object motion alone, which
-                # would throw the following away wherever the robot is near such a surface
-                want = d if cfg.push_follows else d_obj
+                    # a surface held on the way (the table under the hand) bends the
+                    # followed motion least: the slide projects it, not the object motion
+                    # alone, which would throw the following away near such a surface
+                    d = want = self._follow(d, active, cols, winv)
                 d = self._slide(rows.J, phi, d, want, cols, steer_winv, active, slide_avoid)
             nrm = math.sqrt(float(d @ (d / winv)))
             if nrm < 1e-3 * cfg.step:

@@ -167,7 +167,7 @@ def _robot_point_on_object(
     p1, p2, _n = geo.witness(pair)
     side = int(space.object_side[pair])
     b_obj = int(geo.body2[pair] if side == 2 else geo.body1[pair])
-    b_rob = int(geo.body1[pair] if side == 2 else geo.body2[pair])
+    b_rob = space._robot_side(pair)[0]
     local = geo.to_local(b_rob, p1 if side == 2 else p2)
     space.proj.evaluate(q)
     return geo.to_local(b_obj, geo.to_world(b_rob, local))
