@@ -35,6 +35,12 @@ def _norm(v: np.ndarray) -> float:
     return math.sqrt(float(v @ v))
 
 
+# a box's six faces: the axis of each, its sign, and its row (+x, -x, +y, -y, +z, -z)
+_FACE_AXES = np.repeat(np.arange(3), 2)
+_FACE_SIGNS = np.tile([1.0, -1.0], 3)
+_FACE_ROWS = np.arange(6)
+
+
 def _wnorm(v: np.ndarray, w: np.ndarray) -> float:
     """Weighted Euclidean norm sqrt(sum w v^2) of a small vector, by a dot product."""
     return math.sqrt(float(v @ (w * v)))
@@ -660,14 +666,17 @@ class StratifiedSpace:
             (geo.data.geom_xpos[g], geo.data.geom_xmat[g].reshape(3, 3), m.geom_size[g])
             for g in boxes
         ]
+        # per box, its six faces in the order +x, -x, +y, -y, +z, -z, `per_face` points each
+        # (one draw for all of them: the same numbers as one draw per face)
+        u = rng.uniform(-0.8, 0.8, size=(len(frames), 6, per_face, 3))
         pts, normals = [], []
-        for c, R, size in frames:
-            for ax in range(3):
-                for sgn in (1.0, -1.0):
-                    local = rng.uniform(-0.8, 0.8, size=(per_face, 3)) * size
-                    local[:, ax] = sgn * (size[ax] + self.offset)
-                    pts.append(c + local @ R.T)
-                    normals.append(np.repeat(sgn * R[:, ax][None], per_face, axis=0))
+        for (c, R, size), ub in zip(frames, u, strict=True):
+            local = ub * size
+            local[_FACE_ROWS, :, _FACE_AXES] = (_FACE_SIGNS * (size[_FACE_AXES] + self.offset))[
+                :, None
+            ]
+            pts.append(c + local.reshape(-1, 3) @ R.T)
+            normals.append(np.repeat((R[:, _FACE_AXES] * _FACE_SIGNS).T, per_face, axis=0))
         P, N = np.concatenate(pts), np.concatenate(normals)
         V = v0 + (P - c0) @ A.T
         vn = np.linalg.norm(V, axis=1)
@@ -1174,9 +1183,11 @@ class StratifiedSpace:
                 return Segment(tuple(wps), "licq")
             cone = self._cone_data(active) if object_free else None
             points = self._cone_points(cone) if cone else []
-            d = P @ delta
-            d = self._slide(rows.J, phi, d, delta, cols, steer_winv, active, slide_avoid)
-            if drive_object and cone:
+            if not (drive_object and cone):  # a push chooses its own step below
+                d = self._slide(
+                    rows.J, phi, P @ delta, delta, cols, steer_winv, active, slide_avoid
+                )
+            else:
                 # an object motion near the asked one that every contact cone admits and
                 # that slides along the obstacles it touches; the robot follows it
                 d_obj = self._push_direction(cone, delta, cols, phi)
