@@ -72,7 +72,6 @@ class Geometry:
         self.ends = np.append(self.starts[1:], len(g1)).astype(np.intp)
         self._sizes = self.ends - self.starts  # geom pairs per body pair
         self._gp_pair = np.repeat(np.arange(self.npairs), self._sizes)  # body pair of each
-        self._multi = np.repeat(self._sizes > 1, self._sizes)  # of a body pair with several
         self._starts_list = self.starts.tolist()
         self._ends_list = self.ends.tolist()
         self.cut_gp = np.repeat(self.pair_cutoff, self._sizes)  # (ngp,)
@@ -220,44 +219,13 @@ class Geometry:
             near = self._bound_all(phi_gp, xpos, d.geom_xmat)
         else:
             near = self._bound_culled(phi_gp, xpos)
-        queried = self.queried
-        queried[:] = False
+        self.queried[:] = False
+        self.queried[near] = True
         cut, g1, g2, rows = self._cut_list, self._g1_list, self._g2_list, self._fromto_rows
+        idx = near.tolist()
+        self.queries += len(idx)
         dist = mujoco.mj_geomDistance
-        if self._multi.take(near).any():
-            # several geom pairs of one body pair: query them nearest bound first and skip
-            # those whose bound, positive, already exceeds the smallest distance found: the
-            # body pair's phi and argmin are the same (a hand of 13 geoms near the block
-            # asked 26). A negative bound is no bound: MuJoCo's penetration depths go below
-            # it, so overlapping spheres are always queried
-            lb = phi_gp.take(near)
-            lb[self.unbounded.take(near)] = -np.inf  # no bound: always queried
-            pair = self._gp_pair.take(near)
-            order = np.lexsort((lb, pair))
-            best, cur = math.inf, -1
-            done: list[int] = []
-            for k, b, p in zip(
-                near.take(order).tolist(),
-                lb.take(order).tolist(),
-                pair.take(order).tolist(),
-                strict=True,
-            ):
-                if p != cur:
-                    cur, best = p, math.inf
-                elif b > best and b > 0.0:
-                    continue
-                v = dist(m, d, g1[k], g2[k], cut[k], rows[k])
-                phi_gp[k] = v
-                done.append(k)
-                if v < best:
-                    best = v
-            queried[done] = True
-            self.queries += len(done)
-        else:
-            queried[near] = True
-            idx = near.tolist()
-            self.queries += len(idx)
-            phi_gp[idx] = [dist(m, d, g1[k], g2[k], cut[k], rows[k]) for k in idx]
+        phi_gp[idx] = [dist(m, d, g1[k], g2[k], cut[k], rows[k]) for k in idx]
         if len(phi_gp):
             self.phi[:] = np.minimum.reduceat(phi_gp, self.starts)
         self._phi_valid = True

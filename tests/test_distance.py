@@ -509,41 +509,6 @@ def test_body_pair_bounds_never_exceed_the_distance(clusters: mujoco.MjModel) ->
     assert culled > 100  # most configurations query only some of the 35 geom pairs
 
 
-def test_geom_pairs_beyond_the_nearest_are_skipped_not_missed(clusters: mujoco.MjModel) -> None:
-    """A body pair's geom pairs are queried nearest bound first, and those whose positive
-    bound exceeds the smallest distance found are skipped: phi and the witness's geom pair
-    are still those of querying every geom pair, penetrations included (a penetration
-    depth can go below a sphere's bound, so overlapping spheres are always queried)."""
-    m = clusters
-    pairs = _cluster_pairs(m)
-    geo = Geometry(m, pairs, cutoff=0.05)
-    d = mujoco.MjData(m)
-    rng = np.random.default_rng(7)
-    skipped = deep = 0
-    for _ in range(400):
-        q = rng.uniform([-0.3, -0.3, -3.0, -0.4, -3.0], [0.3, 0.3, 3.0, 0.3, 3.0])
-        d.qpos[:] = q
-        mujoco.mj_kinematics(m, d)
-        every = [
-            mujoco.mj_geomDistance(m, d, int(a), int(b), 0.05, None)
-            for a, b in zip(geo.g1, geo.g2, strict=True)
-        ]
-        before = geo.queries
-        phi = phi_at(geo, q)
-        for i in range(geo.npairs):
-            s, e = int(geo.starts[i]), int(geo.ends[i])
-            seg = every[s:e]
-            if min(seg) < 0.05:
-                assert phi[i] == min(seg)
-                assert geo.argmin(i) == s + seg.index(min(seg))
-            else:
-                assert phi[i] >= 0.05  # beyond the cut-off: a bound at least that far
-            deep += min(seg) < -0.005
-        near = int(np.sum(np.asarray(every) < 0.05))
-        skipped += geo.queries - before < near
-    assert skipped > 20 and deep > 20
-
-
 def test_apart_pairs_are_queried_only_within_their_cutoff(clusters: mujoco.MjModel) -> None:
     m = clusters
     pairs = _cluster_pairs(m)
