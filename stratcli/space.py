@@ -1237,8 +1237,12 @@ class StratifiedSpace:
             new_dist = self._steer_dist(pr.q, target, drive_object)
             # progress: a twentieth of the step, or of the object's part of it in a push
             # (a fingertip's joints turn 0.02 rad while the cube's surface moves a
-            # millimetre: against the whole step every cube push had ended "stuck")
-            gain = 0.05 * (self._steer_dist(q, pr.q, True) if drive_object else cfg.step)
+            # millimetre: against the whole step every cube push had ended "stuck"); in a
+            # push, of the object's part of the step asked, not of the one `advance` cut
+            # short: against the latter, a push wedging the block on an obstacle went on
+            # for 30 steps of a hundredth of the step each
+            oc = self.object_cols
+            gain = 0.05 * (_wnorm(dq[oc], self.weights[oc]) if drive_object else cfg.step)
             if (new_dist > dist - gain or new_dist >= dist) and pr.active == active:
                 return Segment(tuple(wps), "stuck")
             # a step the projection left where advance put it had its midpoint checked there

@@ -347,3 +347,38 @@ def test_a_contact_that_keeps_its_face_stops_at_the_corner(keep_face: bool) -> N
     else:
         assert seg.end != "face"
         assert max(xs) > -0.04  # along the +y face
+
+
+@pytest.mark.parametrize("cut", [1.0, 0.01])
+def test_a_push_whose_steps_are_cut_short_ends_stuck(cut: float, monkeypatch) -> None:
+    """A push's progress is measured against the step it asked for: where `advance` cuts
+    every step to a hundredth (as a block wedged on an obstacle did, 30 steps of a
+    hundredth each), the push ends "stuck" at its first step; uncut, it pushes on."""
+    scene = load_scene(TASKS / "planar_push.yaml")
+    space = StratifiedSpace(scene)
+    m = space.model
+    q = space.start_q.copy()
+    q[m.joint("block_x").qposadr[0]] = 0.0
+    q[m.joint("block_y").qposadr[0]] = 0.0
+    q[m.joint("pusher_x").qposadr[0]] = -0.05 - 0.015 - space.offset  # on the -x face
+    q[m.joint("pusher_y").qposadr[0]] = 0.0
+    pair = [i for i, p in enumerate(scene.pairs) if p.name == "push"][0]
+    pr = space.proj.project(q, (pair,), (), space.robot_cols, max_iter=20)
+    assert pr.converged and pair in pr.active
+    start = space.state_at(pr.q)
+    start = dataclasses.replace(start, anchors=pr.anchors, active=pr.active)
+    target = pr.q.copy()
+    target[m.joint("block_x").qposadr[0]] += 0.05
+    advance = space.proj.advance
+
+    def cut_short(q0, phi, dq, active, **kw):  # type: ignore[no-untyped-def]
+        return advance(q0, phi, cut * dq, active, **kw)
+
+    monkeypatch.setattr(space.proj, "advance", cut_short)
+    seg = space.within(start, target, max_steps=30, drive_object=True)
+    if cut < 1.0:
+        assert seg.end == "stuck" and not seg.waypoints
+    else:
+        assert len(seg.waypoints) >= 3
+        moved = seg.waypoints[-1].state.q[m.joint("block_x").qposadr[0]]
+        assert moved > 0.01
