@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -350,7 +351,9 @@ def test_a_contact_that_keeps_its_face_stops_at_the_corner(keep_face: bool) -> N
 
 
 @pytest.mark.parametrize("cut", [1.0, 0.01])
-def test_a_push_whose_steps_are_cut_short_ends_stuck(cut: float, monkeypatch) -> None:
+def test_a_push_whose_steps_are_cut_short_ends_stuck(
+    cut: float, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """A push's progress is measured against the step it asked for: where `advance` cuts
     every step to a hundredth (as a block wedged on an obstacle did, 30 steps of a
     hundredth each), the push ends "stuck" at its first step; uncut, it pushes on."""
@@ -371,7 +374,9 @@ def test_a_push_whose_steps_are_cut_short_ends_stuck(cut: float, monkeypatch) ->
     target[m.joint("block_x").qposadr[0]] += 0.05
     advance = space.proj.advance
 
-    def cut_short(q0, phi, dq, active, **kw):  # type: ignore[no-untyped-def]
+    def cut_short(
+        q0: np.ndarray, phi: np.ndarray, dq: np.ndarray, active: set[int], **kw: Any
+    ) -> tuple[np.ndarray, np.ndarray, str]:
         return advance(q0, phi, cut * dq, active, **kw)
 
     monkeypatch.setattr(space.proj, "advance", cut_short)
