@@ -139,6 +139,7 @@ def run_trial(spec: TrialSpec) -> dict[str, object]:
             pairs=len(scene.pairs),
             faults=result.stats.faults,  # rejected projections by reason (not in the plan)
             restarts=result.stats.restarts,  # trees discarded (`restart_nodes`)
+            evaluations=result.stats.evaluations,  # the search's work, free of machine drift
         )
     except StratError as exc:
         record.update(solved=False, status="failed", time_s=None, reason=str(exc))

@@ -121,6 +121,9 @@ class Geometry:
         self._jac1 = np.zeros((3, nv))
         self._jac2 = np.zeros((3, nv))
         self.queries = 0  # mj_geomDistance calls, for profiling
+        # evaluations not answered from the cache: a search's work, which, unlike its
+        # time, does not drift with the machine's speed
+        self.evaluations = 0
         # the configuration placed last, and whether phi is that of it: moves evaluate
         # the same configuration several times (a step's end, its check, the next step)
         self._qpos: bytes | None = None  # its bytes: comparing them is cheaper than arrays
@@ -212,6 +215,7 @@ class Geometry:
         """
         if self._phi_valid:
             return self.phi
+        self.evaluations += 1
         m, d = self.model, self.data
         phi_gp = self.phi_gp
         xpos = d.geom_xpos

@@ -70,6 +70,9 @@ class PlanStats:
     goal_distance: float = 0.0
     moves: dict[str, int] = field(default_factory=dict)  # segments tried, by move and end
     restarts: int = 0  # trees discarded for a fresh one (`restart_nodes`)
+    # distance evaluations of the search (`Geometry.evaluations`): its work, which the
+    # same seed repeats exactly while its time drifts with the machine's speed
+    evaluations: int = 0
 
 
 @dataclass(frozen=True)
@@ -579,6 +582,7 @@ class Planner:
         time_limit = self.cfg.time_limit if time_limit is None else time_limit
         max_nodes = self.cfg.max_nodes if max_nodes is None else min(max_nodes, self.cfg.max_nodes)
         t0 = time.perf_counter()
+        evaluations0 = s.geo.evaluations
         cfg = self.cfg
         self._start_tree()
         best: tuple[float, tuple[Waypoint, ...]] | None = None  # closest of discarded trees
@@ -625,6 +629,7 @@ class Planner:
             for a, b in zip(path, path[1:], strict=False)
         )
         st.rejected_projections = s.proj.rejected
+        st.evaluations = s.geo.evaluations - evaluations0
         st.faults = dict(sorted(s.proj.faults.items()))
         st.goal_distance = 0.0 if status is Status.SOLVED else goal_distance
         return PlanResult(status, path, st)

@@ -290,6 +290,17 @@ def reference_of(row: Row) -> float | None:
     return statistics.median(refs) if refs else None
 
 
+def evaluations_of(row: Row) -> float | None:
+    """Median distance evaluations of a task's trials (`evaluations`), or None where no
+    record carries them (benches before they were recorded)."""
+    ev = [
+        float(v)
+        for r in row.records
+        if isinstance(v := r.get("evaluations"), int) and not isinstance(v, bool)
+    ]
+    return statistics.median(ev) if ev else None
+
+
 def _ratio(row: Row) -> str:
     """Median over trials of time_s / reference_s, as 'N x'."""
     q = [
@@ -320,6 +331,15 @@ def _footnotes(rows: Sequence[Row], results_dir: Path) -> list[str]:
                 for (task, ref), r in zip(refs, rows, strict=True)
                 if ref is not None
             )
+            + "."
+        )
+    work = [(r.task, evaluations_of(r)) for r in rows]
+    if any(w is not None for _, w in work):
+        notes.append(
+            "Work: median distance evaluations per trial (`evaluations`, the search's "
+            "`Geometry` evaluations not answered from its cache; a seed repeats them exactly "
+            "wherever it runs, so they compare benches without the machine's drift): "
+            + "; ".join(f"{task} {w:.0f}" for task, w in work if w is not None)
             + "."
         )
     ms = machines(rows)

@@ -46,6 +46,7 @@ FIELDS = {
     "nodes": int,
     "path_length": float,
     "strata_visited": int,
+    "evaluations": int,
     "plan": str,
     "machine": str,
     "version": str,
@@ -68,6 +69,7 @@ def well_formed(rec: dict[str, Any]) -> None:
         assert isinstance(rec[key], kind), f"{key} = {rec[key]!r} is not {kind.__name__}"
     assert rec["time_s"] >= 0 and rec["nodes"] >= 1 and rec["path_length"] >= 0
     assert 0 < rec["reference_s"] < 10  # the fixed workload, about 0.05 s here
+    assert rec["evaluations"] >= 1  # the search's distance evaluations
     assert rec["version"] == __version__
     assert rec["machine"] and rec["commit"]
 

@@ -387,3 +387,12 @@ def test_a_push_whose_steps_are_cut_short_ends_stuck(
         assert len(seg.waypoints) >= 3
         moved = seg.waypoints[-1].state.q[m.joint("block_x").qposadr[0]]
         assert moved > 0.01
+
+
+def test_a_seed_repeats_its_evaluations_exactly() -> None:
+    """`PlanStats.evaluations` (the search's distance evaluations) is the same in two runs
+    of one seed: benches compare it where the machine's speed drifts between them."""
+    runs = [plan_scene(load_scene(TASKS / "planar_push.yaml"), seed=3) for _ in range(2)]
+    assert runs[0].solved and runs[0].stats.evaluations > 100
+    assert runs[0].stats.evaluations == runs[1].stats.evaluations
+    assert runs[0].stats.nodes == runs[1].stats.nodes

@@ -31,6 +31,7 @@ from stratcli.report import (
     STORYBOARD_FRAMES,
     STORYBOARD_PX,
     build_table,
+    evaluations_of,
     format_time,
     median_plan,
     plot_walk,
@@ -114,6 +115,21 @@ def test_the_reference_workload_is_in_the_notes(results: Path) -> None:
     ratio = statistics.median(float(r["time_s"]) / float(r["reference_s"]) for r in records)
     assert f"point2d {format_time(statistics.median(refs))}" in line
     assert f"time / reference {ratio:.3g}x" in line and "broken" not in line
+
+
+def test_the_work_of_each_task_is_in_the_notes(results: Path) -> None:
+    """The median distance evaluations per trial (the search's work, which a seed repeats
+    exactly on any machine) are summarised under the table; a task whose records carry
+    none (the failed one) is left out."""
+    rows = {r.task: r for r in build_table(results)}
+    records = read_trials(results / "point2d" / "trials.jsonl")
+    work = statistics.median(int(r["evaluations"]) for r in records)
+    assert work >= 1
+    assert evaluations_of(rows["point2d"]) == work
+    assert evaluations_of(rows["broken"]) is None
+    md = table_markdown(list(rows.values()), results)
+    (line,) = [x for x in md.splitlines() if x.startswith("- Work:")]
+    assert f"point2d {work:.0f}" in line and "broken" not in line
 
 
 def test_a_failed_trial_is_unsolved(results: Path) -> None:
