@@ -311,6 +311,11 @@ def _ratio(row: Row) -> str:
     return f"{statistics.median(q):.3g}x" if q else "-"
 
 
+def _summary(head: str, parts: list[str]) -> list[str]:
+    """One footnote, `head` and then the tasks' parts, where any task has one."""
+    return [head + "; ".join(parts) + "."] if parts else []
+
+
 def _footnotes(rows: Sequence[Row], results_dir: Path) -> list[str]:
     notes = [
         f"Made by `{made_by(results_dir)}` from "
@@ -320,28 +325,22 @@ def _footnotes(rows: Sequence[Row], results_dir: Path) -> list[str]:
         "time (an unsolved trial counts with the time it ran, a failed one without a time is "
         "left out); makes / breaks: medians over solved trials.",
     ]
-    refs = [(r.task, reference_of(r)) for r in rows]
-    if any(ref is not None for _, ref in refs):
-        notes.append(
-            "Reference workload (`stratcli.reference`, timed in each trial's worker before "
-            "it plans; the machine's speed drifts, so compare median time / reference "
-            "across benches): "
-            + "; ".join(
-                f"{task} {format_time(ref)}, time / reference {_ratio(r)}"
-                for (task, ref), r in zip(refs, rows, strict=True)
-                if ref is not None
-            )
-            + "."
-        )
-    work = [(r.task, evaluations_of(r)) for r in rows]
-    if any(w is not None for _, w in work):
-        notes.append(
-            "Work: median distance evaluations per trial (`evaluations`, the search's "
-            "`Geometry` evaluations not answered from its cache; a seed repeats them exactly "
-            "wherever it runs, so they compare benches without the machine's drift): "
-            + "; ".join(f"{task} {w:.0f}" for task, w in work if w is not None)
-            + "."
-        )
+    notes += _summary(
+        "Reference workload (`stratcli.reference`, timed in each trial's worker before it "
+        "plans; the machine's speed drifts, so compare median time / reference across "
+        "benches): ",
+        [
+            f"{r.task} {format_time(ref)}, time / reference {_ratio(r)}"
+            for r in rows
+            if (ref := reference_of(r)) is not None
+        ],
+    )
+    notes += _summary(
+        "Work: median distance evaluations per trial (`evaluations`, the search's "
+        "`Geometry` evaluations not answered from its cache; a seed repeats them exactly "
+        "wherever it runs, so they compare benches without the machine's drift): ",
+        [f"{r.task} {w:.0f}" for r in rows if (w := evaluations_of(r)) is not None],
+    )
     ms = machines(rows)
     if len(ms) == 1:
         notes.append(f"Machine: {ms[0]}.")
