@@ -272,6 +272,15 @@ class StratifiedSpace:
             return int(self.geo.body1[pair]), list(p.geom_ids1)
         return int(self.geo.body2[pair]), list(p.geom_ids2)
 
+    def _contact_points(self, pair: int) -> tuple[int, np.ndarray, int, np.ndarray]:
+        """At the geometry's current state, a pair's object body and its witness point on
+        the object, then its robot body and the robot's witness point (world) [m]."""
+        geo = self.geo
+        p1, p2, _n = geo.witness(pair)
+        if self.object_side[pair] == 2:
+            return int(geo.body2[pair]), p2, int(geo.body1[pair]), p1
+        return int(geo.body1[pair]), p1, int(geo.body2[pair]), p2
+
     def _pushable_planes(self, body: int, faces: BoxFaces) -> int:
         """Bit mask of the face planes of `body`'s boxes that a contact can push on: those
         whose normal the object's coordinates can move the face's centre along, by at
@@ -577,13 +586,9 @@ class StratifiedSpace:
         boxes = self._object_boxes(pair)
         if not boxes:
             return None
-        side = self.object_side[pair]
         geo = self.geo
         self.proj.evaluate(q)
-        p1, p2, _n = geo.witness(pair)
-        b_obj = int(geo.body2[pair] if side == 2 else geo.body1[pair])
-        b_rob = self._robot_side(pair)[0]
-        p_rob = p1 if side == 2 else p2
+        b_obj, _p_obj, b_rob, p_rob = self._contact_points(pair)
         l_rob = geo.to_local(b_rob, p_rob)
         obj = np.zeros(self.nv)
         obj[self.object_cols] = desired[self.object_cols]
@@ -616,8 +621,7 @@ class StratifiedSpace:
             phi = self.proj.evaluate(q)
             if phi[pair] > -2.0 * self.contact_tol:
                 break
-            p1, p2, _n = geo.witness(pair)
-            local = geo.to_local(b_rob, p1 if side == 2 else p2)
+            local = geo.to_local(b_rob, self._contact_points(pair)[3])
             pinned = self._pin_point(q, b_rob, local, target, cols)
             if pinned is None:
                 return None
@@ -1301,13 +1305,10 @@ class StratifiedSpace:
             return d
         A_rows, b_rows = [], []
         for i in active:
-            side = int(self.object_side[i])
-            if not self.support[i] or not side:
+            if not self.support[i] or not self.object_side[i]:
                 continue
-            p1, p2, _n = geo.witness(i)
-            p_obj, p_rob = (p2, p1) if side == 2 else (p1, p2)
-            b_obj = int(geo.body2[i] if side == 2 else geo.body1[i])
-            rel = geo.point_jacobian(self._robot_side(i)[0], p_rob)[:, cols]
+            b_obj, p_obj, b_rob, p_rob = self._contact_points(i)
+            rel = geo.point_jacobian(b_rob, p_rob)[:, cols]
             rel -= geo.point_jacobian(b_obj, p_obj)[:, cols]
             A_rows.append(rel[:, rc])
             b_rows.append(-(rel[:, oc] @ d[oc]))

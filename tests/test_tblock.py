@@ -164,11 +164,8 @@ def _robot_point_on_object(
     lies at q, in the object body's frame."""
     geo = space.geo
     space.proj.evaluate(q0)
-    p1, p2, _n = geo.witness(pair)
-    side = int(space.object_side[pair])
-    b_obj = int(geo.body2[pair] if side == 2 else geo.body1[pair])
-    b_rob = space._robot_side(pair)[0]
-    local = geo.to_local(b_rob, p1 if side == 2 else p2)
+    b_obj, _p_obj, b_rob, p_rob = space._contact_points(pair)
+    local = geo.to_local(b_rob, p_rob)
     space.proj.evaluate(q)
     return geo.to_local(b_obj, geo.to_world(b_rob, local))
 
