@@ -101,6 +101,12 @@ def walk_counts(path: tuple[Waypoint, ...] | list[Waypoint]) -> tuple[int, int, 
     return makes, breaks, strata
 
 
+def _state_key(state: State) -> tuple[object, ...]:
+    """What tells two states apart: configuration, active set, anchors and faces kept."""
+    anchors = tuple((a.pair, a.local1.tobytes(), a.local2.tobytes()) for a in state.anchors)
+    return (np.asarray(state.q).tobytes(), state.active, anchors, state.faces)
+
+
 class Planner:
     """A single RRT over the strata of a space.
 
@@ -132,6 +138,7 @@ class Planner:
         self.parent: list[int] = []
         self.segment: list[tuple[Waypoint, ...]] = []  # waypoints from parent to node
         self.leaf: dict[bytes, list[int]] = {}  # object pose -> nodes holding it
+        self._node_of: dict[tuple[object, ...], int] = {}  # a state's key -> its node
         self.goal_dist: list[float] = []
         self._solved_node = -1
         self.node_fails = np.zeros(cap, dtype=np.intp)  # object growths from here that failed
@@ -144,8 +151,20 @@ class Planner:
         return self.space.object_key(q)
 
     def _add(self, parent: int, wps: tuple[Waypoint, ...]) -> int:
+        """Add a node at the end of `wps`, reached from `parent`; its index. A state the
+        tree already holds is not added again: its node is returned.
+
+        A move from a node toward the same target repeats itself exactly, and its copy
+        was a fresh node with none of its original's failures counted: T-block seed 5600
+        pushed one node to the same pose 61 times, each copy pushed and let go of in
+        vain four times before it was passed over (4.5 s of its 5.4 s).
+        """
         state = wps[-1].state
+        key = _state_key(state)
+        if key in self._node_of:
+            return self._node_of[key]
         k = len(self.states)
+        self._node_of[key] = k
         self.Q[k] = state.q
         self.states.append(state)
         self.parent.append(parent)
@@ -276,8 +295,11 @@ class Planner:
             seg = self._push(self.states[best], target)
             self._record("push", seg)
             if seg.waypoints:
+                n = len(self.states)
                 self._add_segment(best, seg)
-                return
+                if len(self.states) > n:
+                    return
+                # it ended on a node of the tree: the same push again, nothing new
             self.push_fails[best] += 1
         if all(self.states[k].active for k in leaf):
             if not self.cfg.breaks:

@@ -396,3 +396,57 @@ def test_a_seed_repeats_its_evaluations_exactly() -> None:
     assert runs[0].solved and runs[0].stats.evaluations > 100
     assert runs[0].stats.evaluations == runs[1].stats.evaluations
     assert runs[0].stats.nodes == runs[1].stats.nodes
+
+
+def _pushing_planner() -> tuple[Planner, StratifiedSpace, np.ndarray]:
+    """A planner on planar_push whose tree is one node, the pusher on the block's -x face,
+    and a target 5 cm along +x (a push admitted by the cone)."""
+    scene = load_scene(TASKS / "planar_push.yaml")
+    space = StratifiedSpace(scene)
+    m = space.model
+    q = space.start_q.copy()
+    for joint, value in (("block_x", 0.0), ("block_y", 0.0), ("pusher_y", 0.0)):
+        q[m.joint(joint).qposadr[0]] = value
+    q[m.joint("pusher_x").qposadr[0]] = -0.05 - 0.015 - space.offset
+    pair = [i for i, p in enumerate(scene.pairs) if p.name == "push"][0]
+    pr = space.proj.project(q, (pair,), (), space.robot_cols, max_iter=20)
+    assert pr.converged and pair in pr.active
+    start = dataclasses.replace(space.state_at(pr.q), anchors=pr.anchors, active=pr.active)
+    planner = Planner(space, seed=0)
+    planner._add(-1, (Waypoint(start, "start"),))
+    target = pr.q.copy()
+    target[m.joint("block_x").qposadr[0]] += 0.05
+    return planner, space, target
+
+
+def test_a_state_the_tree_holds_is_not_added_again() -> None:
+    """The same segment added twice from one node gives the same nodes, not copies."""
+    planner, space, target = _pushing_planner()
+    seg = space.within(planner.states[0], target, max_steps=30, drive_object=True)
+    assert len(seg.waypoints) >= 2
+    k = planner._add_segment(0, seg, every=1)
+    n = len(planner.states)
+    assert n == 1 + len(seg.waypoints)
+    assert planner._add_segment(0, seg, every=1) == k
+    assert len(planner.states) == n
+
+
+def test_a_push_that_repeats_itself_counts_as_a_failed_push(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A push from a node that ends where it ended before (a node of the tree) moved
+    nothing new: it counts against the node as a push that moved nothing, where a copy
+    of its end used to join the tree with none of its failures (T-block seed 5600
+    pushed one node to the same pose 61 times)."""
+    planner, space, target = _pushing_planner()
+    seg = space.within(planner.states[0], target, max_steps=2, drive_object=True)
+    assert seg.waypoints
+    monkeypatch.setattr(planner, "_push", lambda state, target, max_steps=0: seg)
+    planner._grow_object(target)
+    n = len(planner.states)
+    assert n > 1 and planner.push_fails[0] == 0
+    planner.node_fails[1:n] = 10  # the push's end is passed over: the root is nearest again
+    planner._grow_object(target)
+    assert planner.push_fails[0] == 1
+    end = seg.waypoints[-1].state.q
+    assert sum(np.array_equal(s.q, end) for s in planner.states) == 1
