@@ -538,7 +538,9 @@ class Planner:
         # keeps its face (`keep_face`): a slide to the placement would end at the edge.
         # T-block, fresh seeds 3900-3995, 30 s, side by side: see docs/planner.md
         placed_faces = dict(s.faces_at(q_contact, contact_set))
-        for _ in range(len(start.active)):
+        # (with breaks forbidden, an ablation, nothing is let go: the approach starts
+        # from the node as it is)
+        for _ in range(len(start.active) if cfg.breaks else 0):
             held_faces = dict(start.faces)
             extra = [
                 p
