@@ -524,7 +524,9 @@ class StratifiedSpace:
         b = base[qa]
         lo = np.where(lo_ok, lo, b - math.pi)
         hi = np.where(hi_ok, hi, b + math.pi)
-        q[qa] = rng.uniform(lo, hi)
+        # `uniform` computes lo + (hi - lo) * its double; drawing the doubles directly
+        # gives the same bits at a fifth of the cost (its array-bounds path is slow)
+        q[qa] = lo + (hi - lo) * rng.random(len(qa))
         for qa_ball in self._draw_balls:
             u = rng.normal(size=4)
             q[qa_ball : qa_ball + 4] = u / np.linalg.norm(u)
