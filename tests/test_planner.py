@@ -357,21 +357,9 @@ def test_a_push_whose_steps_are_cut_short_ends_stuck(
     """A push's progress is measured against the step it asked for: where `advance` cuts
     every step to a hundredth (as a block wedged on an obstacle did, 30 steps of a
     hundredth each), the push ends "stuck" at its first step; uncut, it pushes on."""
-    scene = load_scene(TASKS / "planar_push.yaml")
-    space = StratifiedSpace(scene)
+    planner, space, target = _pushing_planner()
     m = space.model
-    q = space.start_q.copy()
-    q[m.joint("block_x").qposadr[0]] = 0.0
-    q[m.joint("block_y").qposadr[0]] = 0.0
-    q[m.joint("pusher_x").qposadr[0]] = -0.05 - 0.015 - space.offset  # on the -x face
-    q[m.joint("pusher_y").qposadr[0]] = 0.0
-    pair = [i for i, p in enumerate(scene.pairs) if p.name == "push"][0]
-    pr = space.proj.project(q, (pair,), (), space.robot_cols, max_iter=20)
-    assert pr.converged and pair in pr.active
-    start = space.state_at(pr.q)
-    start = dataclasses.replace(start, anchors=pr.anchors, active=pr.active)
-    target = pr.q.copy()
-    target[m.joint("block_x").qposadr[0]] += 0.05
+    start = planner.states[0]
     advance = space.proj.advance
 
     def cut_short(
