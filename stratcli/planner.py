@@ -584,6 +584,16 @@ class Planner:
                 phi = s.gaps(state.q)
                 if any(phi[p] >= cfg.reach for p in new_pairs):
                     return
+                # ... and where the contacts would be made, the robot's nearest points on
+                # the object now, their cones admit the motion: a make from far short of
+                # the pre-contact pose lands elsewhere than the placement. On the T-block
+                # (seeds 6300-6305) the push after 87 of 182 such makes was refused by its
+                # cone at its first step (touches ending so took 18 % of the run). Fresh
+                # seeds 6400-6495, 30 s, side by side: time ratio 0.84 (90 % bootstrap
+                # 0.75-0.93), evaluations 0.85; the cube, seeds 6400-6447: evaluations
+                # 1.01 (0.93-1.11). docs/planner.md
+                if s.push_alignment(state.q, contact_set, desired) <= 0.0:
+                    return
             for _ in range(len(new_pairs)):
                 if s.supported(state.active) or all(p in state.active for p in contact_set):
                     break

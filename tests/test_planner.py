@@ -16,7 +16,7 @@ from stratcli.check import check_plan
 from stratcli.planner import Planner, walk_counts
 from stratcli.scene import load_scene
 from stratcli.solve import plan_scene, plan_task
-from stratcli.space import StratifiedSpace, Waypoint
+from stratcli.space import Segment, StratifiedSpace, Waypoint
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
 SEEDS = range(10)
@@ -438,3 +438,48 @@ def test_a_push_that_repeats_itself_counts_as_a_failed_push(
     assert planner.push_fails[0] == 1
     end = seg.waypoints[-1].state.q
     assert sum(np.array_equal(s.q, end) for s in planner.states) == 1
+
+
+@pytest.mark.parametrize("side", [-1.0, 1.0])
+def test_an_approach_stopped_short_makes_its_contact_only_where_the_cone_admits(
+    side: float, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The pusher is placed on the block's -x face to push it along +x, but its approach
+    stops short, 1 cm off a face and more than two steps from the pre-contact pose. On the
+    -x face (side -1) the contact is made from there and pushed; on the +x face (side +1)
+    a contact would pull the block, so none is made: a make from far short of the
+    pre-contact pose lands elsewhere than the placement (T-block: the push after 87 of 182
+    such makes was refused at its first step)."""
+    space = StratifiedSpace(load_scene(TASKS / "planar_push.yaml"))
+    m = space.model
+    ix, iy = (m.joint(j).qposadr[0] for j in ("pusher_x", "pusher_y"))
+    bx, by = (m.joint(j).qposadr[0] for j in ("block_x", "block_y"))
+    q = space.start_q.copy()
+    q[[bx, by, ix, iy]] = 0.0, 0.0, -0.2, 0.0
+    pair = [i for i, p in enumerate(space.pairs) if p.name == "push"][0]
+    q_contact = q.copy()
+    q_contact[ix] = -0.05 - 0.015 - space.offset
+    placed = space.proj.project(q_contact, (pair,), (), space.robot_cols, max_iter=20)
+    assert placed.converged and pair in placed.active
+    stop = q.copy()
+    stop[ix], stop[iy] = side * (0.05 + 0.015 + 0.01), 0.02
+    q_pre = space.standoff(placed.q, (pair,), space.cfg.standoff)
+    assert space.norm(space.difference(stop, q_pre)) > 2.0 * space.cfg.step
+    assert 0.0 < space.gaps(stop)[pair] < space.cfg.reach
+    within = space.within
+
+    def approach(state, target, **kw):  # type: ignore[no-untyped-def]
+        if kw.get("avoid") is not None and not kw.get("drive_object"):
+            return Segment((Waypoint(space.state_at(stop), "free"),), "stuck")
+        return within(state, target, **kw)
+
+    monkeypatch.setattr(space, "within", approach)
+    monkeypatch.setattr(space, "place_contact", lambda *a, **kw: placed)
+    target = q.copy()
+    target[bx] += 0.05
+    planner = Planner(space, seed=0)
+    planner._add(-1, (Waypoint(space.state_at(q), "start"),))
+    planner._touch_and_push(0, target)
+    makes = sum(n for k, n in planner.stats.moves.items() if k.startswith("make"))
+    pushed = any(st.q[bx] > 1e-3 for st in planner.states)
+    assert (makes, pushed) == ((1, True) if side < 0 else (0, False))
