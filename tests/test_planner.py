@@ -14,6 +14,7 @@ import pytest
 
 from stratcli.check import check_plan
 from stratcli.planner import Planner, walk_counts
+from stratcli.projection import Projection
 from stratcli.scene import load_scene
 from stratcli.solve import plan_scene, plan_task
 from stratcli.space import Segment, StratifiedSpace, Waypoint
@@ -386,19 +387,27 @@ def test_a_seed_repeats_its_evaluations_exactly() -> None:
     assert runs[0].stats.nodes == runs[1].stats.nodes
 
 
+def _on_the_minus_x_face(space: StratifiedSpace, q: np.ndarray) -> Projection:
+    """planar_push at q (block at the origin, pusher at y = 0) with the pusher moved onto
+    the block's -x face and projected onto the contact stratum of the pusher's pair."""
+    m = space.model
+    q = q.copy()
+    q[m.joint("pusher_x").qposadr[0]] = -0.05 - 0.015 - space.offset
+    pair = [i for i, p in enumerate(space.pairs) if p.name == "push"][0]
+    pr = space.proj.project(q, (pair,), (), space.robot_cols, max_iter=20)
+    assert pr.converged and pair in pr.active
+    return pr
+
+
 def _pushing_planner() -> tuple[Planner, StratifiedSpace, np.ndarray]:
     """A planner on planar_push whose tree is one node, the pusher on the block's -x face,
     and a target 5 cm along +x (a push admitted by the cone)."""
-    scene = load_scene(TASKS / "planar_push.yaml")
-    space = StratifiedSpace(scene)
+    space = StratifiedSpace(load_scene(TASKS / "planar_push.yaml"))
     m = space.model
     q = space.start_q.copy()
     for joint, value in (("block_x", 0.0), ("block_y", 0.0), ("pusher_y", 0.0)):
         q[m.joint(joint).qposadr[0]] = value
-    q[m.joint("pusher_x").qposadr[0]] = -0.05 - 0.015 - space.offset
-    pair = [i for i, p in enumerate(scene.pairs) if p.name == "push"][0]
-    pr = space.proj.project(q, (pair,), (), space.robot_cols, max_iter=20)
-    assert pr.converged and pair in pr.active
+    pr = _on_the_minus_x_face(space, q)
     start = dataclasses.replace(space.state_at(pr.q), anchors=pr.anchors, active=pr.active)
     planner = Planner(space, seed=0)
     planner._add(-1, (Waypoint(start, "start"),))
@@ -456,11 +465,8 @@ def test_an_approach_stopped_short_makes_its_contact_only_where_the_cone_admits(
     bx, by = (m.joint(j).qposadr[0] for j in ("block_x", "block_y"))
     q = space.start_q.copy()
     q[[bx, by, ix, iy]] = 0.0, 0.0, -0.2, 0.0
+    placed = _on_the_minus_x_face(space, q)
     pair = [i for i, p in enumerate(space.pairs) if p.name == "push"][0]
-    q_contact = q.copy()
-    q_contact[ix] = -0.05 - 0.015 - space.offset
-    placed = space.proj.project(q_contact, (pair,), (), space.robot_cols, max_iter=20)
-    assert placed.converged and pair in placed.active
     stop = q.copy()
     stop[ix], stop[iy] = side * (0.05 + 0.015 + 0.01), 0.02
     q_pre = space.standoff(placed.q, (pair,), space.cfg.standoff)
