@@ -765,6 +765,7 @@ class StratifiedSpace:
         # only rows the robot's coordinates can mend (not the object against an obstacle)
         apart = self.proj.apart & self.robot_pair
         contact = ~self.proj.apart & self.robot_pair
+        first = 0.0  # the worst residual at the first evaluation
         for it in range(iters):
             phi = self.proj.evaluate(q)
             close = np.flatnonzero(apart & (phi < margin)).tolist()
@@ -777,8 +778,17 @@ class StratifiedSpace:
             worst = max(abs(v) for v in h)
             if worst < 1e-6:
                 break
+            # not closing in: a placement is cheap to give up. From the fourth evaluation
+            # on, a residual above 0.7 of the first gives up: of 466 settles that failed
+            # (T-block, 12 seeds) 397 were so by then, of 710 that settled 41. T-block,
+            # fresh seeds 6600-6695, 30 s, side by side: time ratio 0.90 (90 % bootstrap
+            # 0.81-0.99), evaluations 0.89; the cube, seeds 6600-6623: 0.995, 0.97
+            if it == 0:
+                first = worst
+            elif it >= 3 and worst > max(0.7 * first, 5.0 * self.contact_tol):
+                return None
             if it >= 8 and worst > 5.0 * self.contact_tol:
-                return None  # not closing in: a placement is cheap to give up
+                return None
             J = np.array([self.geo.gradient(i)[cols] for i in [pair, *close]])
             JW = J * winv
             try:

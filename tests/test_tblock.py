@@ -535,3 +535,33 @@ def test_faces_kept_leave_out_the_top_but_not_a_point_on_no_face(
     assert space.faces_kept((), (hand,)) == ()
     monkeypatch.setattr(space_module, "face_mask", lambda *a: 0)
     assert space.faces_kept(before, (hand,)) is None
+
+
+def _hand_pair(space: StratifiedSpace) -> int:
+    return next(i for i, p in enumerate(space.pairs) if p.body1 == "hand" and p.body2 == "tblock")
+
+
+def test_a_settle_that_does_not_close_in_gives_up_at_its_fourth_evaluation(
+    space: StratifiedSpace, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A settle whose residual stays where it started gives up at its fourth evaluation,
+    not its ninth; one near the surface still settles."""
+    pair = _hand_pair(space)
+    desired = np.zeros(space.nv)
+    desired[space.object_cols] = [0.05, 0.0, 0.0]
+    pr = _placement(space, space.start_q, pair, desired, admits=False)
+    settled = space._settle(pr.q, pair, space.robot_cols)
+    assert settled is not None
+    assert abs(space.proj.evaluate(settled)[pair] - space.offset) < 1e-5
+    real = space.proj.evaluate
+    calls = []
+
+    def stalled(q: np.ndarray) -> np.ndarray:
+        phi = real(q).copy()  # the geometry placed at q, for the gradients
+        calls.append(q)
+        phi[pair] = space.offset + 0.05  # 5 cm off however the robot moves
+        return phi
+
+    monkeypatch.setattr(space.proj, "evaluate", stalled)
+    assert space._settle(pr.q, pair, space.robot_cols) is None
+    assert len(calls) == 4
