@@ -1016,7 +1016,11 @@ class StratifiedSpace:
         winv = 1.0 / self.weights[cols]
         q = state.q.copy()
         phi = self.proj.evaluate(q)
-        goal_gap = 3.0 * self.contact_tol
+        # the gap opens to the approach's standoff, not to a few tolerances: from 3 mm the
+        # next approach often could not leave the object's side (the hand wedged between
+        # block, table and obstacle). T-block, fresh seeds 6700-6895, 30 s, side by side:
+        # evaluations 0.960 (90 % bootstrap 0.90-1.02); the cube, seeds 6700-6723: 0.916
+        goal_gap = max(3.0 * self.contact_tol, cfg.standoff)
         wps: list[Waypoint] = []
         opened = False  # the pair's gap has been above contact_tol on the way
         faces = state.faces

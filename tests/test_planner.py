@@ -489,3 +489,26 @@ def test_an_approach_stopped_short_makes_its_contact_only_where_the_cone_admits(
     makes = sum(n for k, n in planner.stats.moves.items() if k.startswith("make"))
     pushed = any(st.q[bx] > 1e-3 for st in planner.states)
     assert (makes, pushed) == ((1, True) if side < 0 else (0, False))
+
+
+def test_a_break_opens_its_gap_to_the_approach_standoff() -> None:
+    """A contact let go of opens to `standoff`, the gap an approach aims at, not to a few
+    tolerances: the next approach starts with room to leave the object's side."""
+    space = StratifiedSpace(load_scene(TASKS / "planar_push.yaml"))
+    m = space.model
+    q = space.start_q.copy()
+    for joint, value in (("block_x", 0.0), ("block_y", 0.0), ("pusher_y", 0.0)):
+        q[m.joint(joint).qposadr[0]] = value
+    pr = _on_the_minus_x_face(space, q)
+    pair = pr.active[0]
+    seg = space.break_contact(space.state_at(pr.q), pair)
+    assert seg.end == "broken"
+    last = seg.waypoints[-1].state
+    assert pair not in last.active
+    gap = space.proj.evaluate(last.q)[pair]
+    assert space.cfg.standoff <= gap < space.cfg.standoff + 0.005
+    # every waypoint after the first that opened is labelled apart, the object held
+    opened = [w for w in seg.waypoints if pair not in w.state.active]
+    assert opened and all(
+        space.object_key(w.state.q) == space.object_key(pr.q) for w in seg.waypoints
+    )
