@@ -90,6 +90,36 @@ class Segment:
         return self.waypoints[-1].state if self.waypoints else None
 
 
+def _solve3(A: np.ndarray, b0: float, b1: float, b2: float) -> np.ndarray | None:
+    """The solution of (A + 1e-9 I) y = b for a symmetric positive semi-definite 3 x 3 A,
+    by its Cholesky factors in plain floats (np.linalg.solve costs tens of microseconds
+    at this size); None where A + 1e-9 I is not positive definite."""
+    (a00, a01, a02), (_a10, a11, a12), (_a20, _a21, a22) = A.tolist()
+    a00 += 1e-9
+    a11 += 1e-9
+    a22 += 1e-9
+    if a00 <= 0.0:
+        return None
+    l00 = math.sqrt(a00)
+    l10, l20 = a01 / l00, a02 / l00
+    d1 = a11 - l10 * l10
+    if d1 <= 0.0:
+        return None
+    l11 = math.sqrt(d1)
+    l21 = (a12 - l20 * l10) / l11
+    d2 = a22 - l20 * l20 - l21 * l21
+    if d2 <= 0.0:
+        return None
+    l22 = math.sqrt(d2)
+    z0 = b0 / l00
+    z1 = (b1 - l10 * z0) / l11
+    z2 = (b2 - l20 * z0 - l21 * z1) / l22
+    y2 = z2 / l22
+    y1 = (z1 - l21 * y2) / l11
+    y0 = (z0 - l10 * y1 - l20 * y2) / l00
+    return np.array([y0, y1, y2])
+
+
 class StratifiedSpace:
     """Coordinates, metric, sampling and moves of one scene's stratified space.
 
@@ -730,25 +760,26 @@ class StratifiedSpace:
         world point `target`. Kinematics only, no distance query; None if it fails."""
         geo = self.geo
         winv = 1.0 / self.weights[cols]
+        w = self.weights[cols]
         jac = np.zeros((3, self.nv))
+        dq = np.zeros(self.nv)
         q = q.copy()
         for _ in range(iters):
             geo.set_qpos(q)
             x = geo.to_world(body, local)
             h = x - target
-            if float(np.max(np.abs(h))) < 1e-5:
+            hx, hy, hz = h.tolist()
+            if max(abs(hx), abs(hy), abs(hz)) < 1e-5:
                 return q
             J = geo.point_jacobian(body, x, jac)[:, cols]
             JW = J * winv
-            try:
-                y = np.linalg.solve(JW @ J.T + 1e-9 * np.eye(3), h)
-            except np.linalg.LinAlgError:
+            y = _solve3(JW @ J.T, hx, hy, hz)
+            if y is None:
                 return None
             step = -(JW.T @ y)
-            nrm = float(np.sqrt(np.sum(step * step / winv)))
+            nrm = math.sqrt(float(step @ (step * w)))
             if nrm > 0.5:
                 step *= 0.5 / nrm
-            dq = np.zeros(self.nv)
             dq[cols] = step
             q = self.proj.clip(geo.integrate(q, dq))
         return None
