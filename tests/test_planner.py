@@ -507,7 +507,7 @@ def test_a_break_opens_its_gap_to_the_approach_standoff() -> None:
     assert pair not in last.active
     gap = space.proj.evaluate(last.q)[pair]
     assert space.cfg.standoff <= gap < space.cfg.standoff + 0.005
-    # every waypoint after the first that opened is labelled apart, the object held
+    # the waypoints from where it opened are labelled apart, and the object is held still
     opened = [w for w in seg.waypoints if pair not in w.state.active]
     assert opened and all(
         space.object_key(w.state.q) == space.object_key(pr.q) for w in seg.waypoints

@@ -545,12 +545,16 @@ def test_a_settle_that_does_not_close_in_gives_up_at_its_fourth_evaluation(
     space: StratifiedSpace, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """A settle whose residual stays where it started gives up at its fourth evaluation,
-    not its ninth; one near the surface still settles."""
+    not its ninth; one from a little off the surface still settles."""
     pair = _hand_pair(space)
     desired = np.zeros(space.nv)
     desired[space.object_cols] = [0.05, 0.0, 0.0]
     pr = _placement(space, space.start_q, pair, desired, admits=False)
-    settled = space._settle(pr.q, pair, space.robot_cols)
+    off = np.zeros(space.nv)
+    off[space.robot_cols] = 0.01
+    q_off = space.geo.integrate(pr.q, off)
+    assert abs(space.proj.evaluate(q_off)[pair] - space.offset) > 1e-4
+    settled = space._settle(q_off, pair, space.robot_cols)
     assert settled is not None
     assert abs(space.proj.evaluate(settled)[pair] - space.offset) < 1e-5
     real = space.proj.evaluate
