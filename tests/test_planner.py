@@ -399,15 +399,21 @@ def _on_the_minus_x_face(space: StratifiedSpace, q: np.ndarray) -> Projection:
     return pr
 
 
-def _pushing_planner() -> tuple[Planner, StratifiedSpace, np.ndarray]:
-    """A planner on planar_push whose tree is one node, the pusher on the block's -x face,
-    and a target 5 cm along +x (a push admitted by the cone)."""
+def _pusher_on_the_block() -> tuple[StratifiedSpace, Projection]:
+    """planar_push with the block at the origin and the pusher on its -x face."""
     space = StratifiedSpace(load_scene(TASKS / "planar_push.yaml"))
     m = space.model
     q = space.start_q.copy()
     for joint, value in (("block_x", 0.0), ("block_y", 0.0), ("pusher_y", 0.0)):
         q[m.joint(joint).qposadr[0]] = value
-    pr = _on_the_minus_x_face(space, q)
+    return space, _on_the_minus_x_face(space, q)
+
+
+def _pushing_planner() -> tuple[Planner, StratifiedSpace, np.ndarray]:
+    """A planner on planar_push whose tree is one node, the pusher on the block's -x face,
+    and a target 5 cm along +x (a push admitted by the cone)."""
+    space, pr = _pusher_on_the_block()
+    m = space.model
     start = dataclasses.replace(space.state_at(pr.q), anchors=pr.anchors, active=pr.active)
     planner = Planner(space, seed=0)
     planner._add(-1, (Waypoint(start, "start"),))
@@ -494,12 +500,7 @@ def test_an_approach_stopped_short_makes_its_contact_only_where_the_cone_admits(
 def test_a_break_opens_its_gap_to_the_approach_standoff() -> None:
     """A contact let go of opens to `standoff`, the gap an approach aims at, not to a few
     tolerances: the next approach starts with room to leave the object's side."""
-    space = StratifiedSpace(load_scene(TASKS / "planar_push.yaml"))
-    m = space.model
-    q = space.start_q.copy()
-    for joint, value in (("block_x", 0.0), ("block_y", 0.0), ("pusher_y", 0.0)):
-        q[m.joint(joint).qposadr[0]] = value
-    pr = _on_the_minus_x_face(space, q)
+    space, pr = _pusher_on_the_block()
     pair = pr.active[0]
     seg = space.break_contact(space.state_at(pr.q), pair)
     assert seg.end == "broken"
