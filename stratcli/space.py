@@ -16,6 +16,7 @@ import numpy as np
 from stratcli.distance import Geometry
 from stratcli.faces import BoxFaces, box_faces, face_mask
 from stratcli.goal import Goal
+from stratcli.linalg import solve_psd
 from stratcli.projection import Projection, Projector
 from stratcli.scene import Scene
 from stratcli.stratum import Anchor, State, pin_rows, stack_rows, tangent_projector
@@ -823,11 +824,11 @@ class StratifiedSpace:
             J = np.array([self.geo.gradient(i)[cols] for i in [pair, *close]])
             JW = J * winv
             try:
-                y = np.linalg.lstsq(JW @ J.T, np.array(h), rcond=1e-9)[0]
+                y = solve_psd(JW @ J.T, h)
             except np.linalg.LinAlgError:
                 break
             step = -(JW.T @ y)
-            nrm = float(np.sqrt(np.sum(step * step / winv)))
+            nrm = math.sqrt(float(step @ (step / winv)))
             if nrm > 0.15:
                 step *= 0.15 / nrm
             dq = np.zeros(self.nv)
@@ -1364,7 +1365,7 @@ class StratifiedSpace:
         A, b = np.vstack(A_rows), np.concatenate(b_rows)
         AW = A * winv[rc]
         try:
-            y = np.linalg.lstsq(AW @ A.T, b, rcond=1e-9)[0]
+            y = solve_psd(AW @ A.T, b)
         except np.linalg.LinAlgError:
             return d
         out = d.copy()
@@ -1534,7 +1535,7 @@ class StratifiedSpace:
             # the contact point pushes: a hand resting on the top of a planar block
             # neither pushes nor pulls it, so that contact gets no cone
             Jo = J[:, self.object_cols]  # (3, k)
-            n_eff = Jo @ np.linalg.lstsq(Jo, n_in, rcond=1e-9)[0]
+            n_eff = Jo @ solve_psd(Jo.T @ Jo, Jo.T @ n_in)  # its projection onto Jo's range
             ne = _norm(n_eff)
             # `strat check` skips a contact below 0.3 at its own witness points; a lower
             # bar here keeps every contact it tests tested by the planner too
@@ -1610,7 +1611,7 @@ class StratifiedSpace:
                 return dd
             Gw = closing / w
             try:
-                return dd - Gw.T @ np.linalg.lstsq(Gw @ closing.T, closing @ dd, rcond=1e-9)[0]
+                return dd - Gw.T @ solve_psd(Gw @ closing.T, closing @ dd)
             except np.linalg.LinAlgError:
                 return dd
 
@@ -1699,7 +1700,7 @@ class StratifiedSpace:
         b = np.concatenate(rhs)
         winv = 1.0 / self.weights[self.object_cols]
         AW = A * winv
-        corr = AW.T @ np.linalg.lstsq(AW @ A.T, b, rcond=1e-10)[0]
+        corr = AW.T @ solve_psd(AW @ A.T, b, rtol=1e-10)
         out = delta.copy()
         out[oc] += corr
         return out
