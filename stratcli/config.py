@@ -94,6 +94,13 @@ class PlannerConfig(BaseModel):
         description="probability that an extension grows the object's poses: it starts at the"
         " node whose object pose is nearest the target's and pushes toward it",
     )
+    stalled_extends: bool = Field(
+        False,
+        description="an object growth that has no pose to start from (every one passed over"
+        " after growths that moved nothing) extends the tree toward its target as a uniform"
+        " extension does; false: the growth is skipped, and only the uniform extensions"
+        " (1 - object_focus) end such a stall",
+    )
     breaks: bool = Field(
         True,
         description="whether the planner may break a contact; false is an ablation: a task"

@@ -264,13 +264,16 @@ class Planner:
                 if self._solved_node < 0 and self._needs_object_motion(self.states[k], target):
                     self._touch_and_push(k, target)
 
-    def _grow_object(self, target: np.ndarray) -> None:
+    def _grow_object(self, target: np.ndarray) -> bool:
         """Extend the tree of object poses: push from the pose nearest the target's.
 
         The node whose object pose is nearest (in metres, rotations scaled by the object's
         radius) picks the leaf. A node of that leaf already holding contacts whose cones
         admit the motion pushes on; otherwise the object is touched anew where the cone
         admits it, after breaking the leaf's contact if no node of the leaf is free.
+
+        False where there is no pose to start from (every one passed over, `_LEAF_FAILS`):
+        with `stalled_extends` the search then extends toward the target instead.
         """
         s = self.space
         self.stats.extensions += 1
@@ -279,7 +282,7 @@ class Planner:
         dist[self.node_fails[:N] >= _LEAF_FAILS] = np.inf  # a pose that pushes nowhere
         i = int(np.argmin(dist))
         if not np.isfinite(dist[i]):
-            return
+            return False
         key = self._object_key(self.Q[i])
         leaf = self.leaf[key]
         n0 = len(self.states)
@@ -298,21 +301,21 @@ class Planner:
                 n = len(self.states)
                 self._add_segment(best, seg)
                 if len(self.states) > n:
-                    return
+                    return True
                 # it ended on a node of the tree: the same push again, nothing new
             self.push_fails[best] += 1
         if all(self.states[k].active for k in leaf):
             if not self.cfg.breaks:
                 self.node_fails[leaf] += 1  # held contacts only: nothing to touch anew with
-                return
+                return True
             k = leaf[-1]
             st = self.states[k]
             seg = self._let_go(st, self._to_let_go(st, desired), list(st.active))
             if not seg.waypoints:
                 self.node_fails[leaf] += 1  # a pose that cannot let go counts as one too
-                return
+                return True
             if self._solved_node >= 0:
-                return
+                return True
             i = self._add_segment(k, seg)
         elif self.states[i].active and not self._free_support(self.states[i])[2]:
             # the nearest node holds contacts no new one can be added to (an arm holding
@@ -324,6 +327,7 @@ class Planner:
         self._touch_and_push(i, target)
         if not any(self._object_key(self.Q[k]) != key for k in range(n0, len(self.states))):
             self.node_fails[leaf] += 1  # the object did not move: count it against the pose
+        return True
 
     def _push(self, state: State, target: np.ndarray, *, max_steps: int = 0) -> Segment:
         """Push the object from `state` toward `target` (`max_steps`, 0: `extend_steps`).
@@ -643,7 +647,12 @@ class Planner:
                     if self._guide_stall > _GUIDE_STALL:
                         self._replan_guide()
                     target = s.with_object_of(target, self.guide.next_pose(self.rng))
-                self._grow_object(target)
+                if not self._grow_object(target) and cfg.stalled_extends:
+                    # every object pose passed over: a uniform extension instead (the
+                    # T-block runs with object_focus 1.0 so; tasks/tblock.yaml). On the
+                    # cube, whose uniform extensions end a stall by themselves, the 3 of
+                    # 24 seeds where it happened took twice as long
+                    self._extend(self._nearest(target), target, target_active)
             else:
                 self._extend(self._nearest(target), target, target_active)
         end = self._solved_node if self._solved_node >= 0 else int(np.argmin(self.goal_dist))

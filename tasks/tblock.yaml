@@ -83,7 +83,12 @@ planner:
   push_follows: true
   time_limit: 30.0
   cutoff: 0.05
-  # most growths push the block along its guide (measured: 0.9 solved 24/24 of a
-  # 24-seed 20 s scratch bench, 0.7 23/24, 1.0 20/24)
-  object_focus: 0.9
+  # every growth pushes the block along its guide or toward a drawn pose of it, and one
+  # that has no pose left to start from extends the tree uniformly instead. Fresh seeds
+  # 7730-7825, 30 s, side by side (scratch): against object_focus 0.97 without
+  # stalled_extends, time ratio 0.89 (90 % bootstrap 0.81-0.99), evaluations 0.88; 0.97
+  # against 0.9 (seeds 7430-7525) 0.90 (0.82-0.98). Without stalled_extends, 1.0 solved
+  # 92/96: a tree whose poses were all passed over stalled
+  object_focus: 1.0
+  stalled_extends: true
 seed: 0

@@ -513,3 +513,42 @@ def test_a_break_opens_its_gap_to_the_approach_standoff() -> None:
     assert opened and all(
         space.object_key(w.state.q) == space.object_key(pr.q) for w in seg.waypoints
     )
+
+
+def test_a_growth_with_no_pose_left_to_push_from_extends_instead(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Where every object pose of the tree has been passed over (`_LEAF_FAILS` growths
+    that moved nothing), an object growth has nowhere to start: it says so, and with
+    `stalled_extends` the search extends the tree toward the target as a uniform
+    extension does; without, the growth is skipped. With `object_focus` 1.0 and no
+    such extension the search stalled (T-block, 4 of 96 seeds unsolved in 30 s)."""
+    planner, space, target = _pushing_planner()
+    assert planner._grow_object(target)
+    planner.node_fails[: len(planner.states)] = 10
+    n = len(planner.states)
+    assert not planner._grow_object(target)
+    assert len(planner.states) == n
+
+    scene = load_scene(TASKS / "planar_push.yaml")
+    for stalled_extends in (True, False):
+        update = {"object_focus": 1.0, "stalled_extends": stalled_extends}
+        cfg = scene.planner.model_copy(update=update)
+        focused = Planner(StratifiedSpace(dataclasses.replace(scene, planner=cfg)), seed=0)
+        extended: list[int] = []
+        grow = focused._extend
+
+        def extend(
+            i: int,
+            target: np.ndarray,
+            target_active: tuple[int, ...],
+            grow: Any = grow,
+            extended: list[int] = extended,
+        ) -> None:
+            extended.append(i)
+            grow(i, target, target_active)
+
+        monkeypatch.setattr(focused, "_grow_object", lambda target: False)
+        monkeypatch.setattr(focused, "_extend", extend)
+        focused.solve(max_nodes=30, time_limit=1.0)
+        assert bool(extended) == stalled_extends
