@@ -121,6 +121,7 @@ class Projector:
         active: set[int],
         *,
         avoid: np.ndarray | None = None,
+        midpoint: bool = True,
     ) -> tuple[np.ndarray, np.ndarray, str]:
         """Move q by dq, shortening the step where an inactive pair would pass its surface.
 
@@ -141,7 +142,7 @@ class Projector:
         # a surface within a few tolerances may be crossed between the ends of a step (a
         # corner, a turning body): those steps are checked at their midpoint too, as
         # `strat check` checks every segment
-        near = self._near(phi, dq)
+        near = midpoint and self._near(phi, dq)
         mid_bad = np.zeros(len(phi), dtype=bool)
         hit_contact = hit_apart = mid_bad
         phi_new = phi

@@ -722,6 +722,11 @@ class StratifiedSpace:
             inside = np.all(np.abs((P - c) @ R) < size, axis=1)
             score[inside] = 0.0
         w = np.maximum(score, 0.0) ** 2 * np.where(score >= cone_cos, 1.0, 0.1)
+        # the points that push at all: the rest weigh nothing whatever follows
+        keep = np.flatnonzero(w > 0.0)
+        if not len(keep):
+            return None
+        P, w = P[keep], w[keep]
         if clearance > 0.0 and self._static_boxes:
             gap = np.full(len(P), np.inf)
             for g in self._static_boxes:
@@ -1261,7 +1266,13 @@ class StratifiedSpace:
                 d *= cap / nrm
             dq = np.zeros(self.nv)
             dq[cols] = d
-            q1, phi1, reason = self.proj.advance(q, phi, dq, set(active), avoid=avoid)
+            # with contacts held the projection below moves the step's end and `_refine`
+            # checks the midpoint of the step as projected: advance's own check of the
+            # unprojected midpoint cost an evaluation for nothing (T-block, fresh seeds
+            # 7930-8025, 30 s, side by side: evaluations 0.939, 90 % bootstrap 0.88-1.00)
+            q1, phi1, reason = self.proj.advance(
+                q, phi, dq, set(active), avoid=avoid, midpoint=not active
+            )
             if reason:
                 return Segment(tuple(wps), reason)
             # the correction back onto the stratum is small: its iterates are not checked
@@ -1297,10 +1308,10 @@ class StratifiedSpace:
             gain = 0.05 * (_wnorm(dq[oc], self.weights[oc]) if drive_object else cfg.step)
             if (new_dist > dist - gain or new_dist >= dist) and pr.active == active:
                 return Segment(tuple(wps), "stuck")
-            # a step the projection left where advance put it had its midpoint checked there
+            # a free step the projection left where advance put it had its midpoint checked
             mids = (
                 []
-                if np.array_equal(pr.q, q1)
+                if not active and np.array_equal(pr.q, q1)
                 else self._refine(q, pr.q, phi, active, anchors, cols, winv=push_winv)
             )
             if mids is None:

@@ -398,6 +398,24 @@ def test_advance_does_not_jump_over_an_apart_pair(push: StratifiedSpace) -> None
     assert reason == "apart" or q1[0] < 0.18
 
 
+def test_advance_without_its_midpoint_leaves_the_check_to_the_caller(
+    push: StratifiedSpace,
+) -> None:
+    """`midpoint=False` (a step that is projected and refined after, as a move within a
+    stratum with contacts held is): only the step's end is evaluated, so the step over
+    the obstacle of the test above is not caught here, and `_refine` refuses it."""
+    proj = push.proj
+    q = np.array([0.18 - 0.015 - 0.003, 0.0, 0.4, 0.0, 0.0])
+    phi = proj.evaluate(q)
+    dq = np.array([0.1, 0.0, 0.0, 0.0, 0.0])
+    n = push.geo.evaluations
+    q1, _, reason = proj.advance(q, phi, dq, {0}, midpoint=False)
+    assert push.geo.evaluations == n + 1
+    assert reason == "" and q1[0] > 0.18  # jumped: its end is free
+    assert not proj.midpoint_ok(q, q1, phi)
+    assert push._refine(q, q1, phi, (), (), push.robot_cols, depth=0) is None
+
+
 # ---------------------------------------------------------------- anchors and the label
 def sticking_floor(point2d: StratifiedSpace) -> tuple[Geometry, Projector]:
     """point2d's geometry and a projector over it with the floor contact sticking."""
