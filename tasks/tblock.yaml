@@ -91,4 +91,9 @@ planner:
   # 92/96: a tree whose poses were all passed over stalled
   object_focus: 1.0
   stalled_extends: true
+  # nine in ten object growths aim at the guide's next poses, the rest at a drawn pose.
+  # Fresh seeds 8130-8225, 30 s, side by side (scratch): against 0.8 (the default), time
+  # ratio 0.84 (90 % bootstrap 0.76-0.93), evaluations 0.81, makes / breaks 7 / 6 against
+  # 7.5 / 6; 1.0 against 0.9 (seeds 8230-8325) 0.94 (0.83-1.06), 7 / 6 against 6 / 5
+  guide_bias: 0.9
 seed: 0
