@@ -2,8 +2,9 @@
 
 The planner solves many systems of a few unknowns (a settle's contact rows, a push's
 cone corrections, a contact normal's part within the object's motions). At that size
-`np.linalg.lstsq` costs some 15 microseconds a call, nearly all of it in its wrapper;
-a Cholesky factorisation in Python floats costs a third of that up to four unknowns.
+`np.linalg.lstsq` costs about 14 microseconds a call on this project's machine, nearly
+all of it in its wrapper; a Cholesky factorisation in Python floats costs 5.5 at two
+unknowns and 8 at three (a 3 x 3 with a zero row).
 """
 
 from __future__ import annotations
