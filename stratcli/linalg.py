@@ -1,7 +1,8 @@
 """Small dense solves in plain floats.
 
-The planner solves many systems of a few unknowns (a settle's contact rows, a push's
-cone corrections, a contact normal's part within the object's motions). At that size
+The planner solves many systems of a few unknowns (a point pin's 3 x 3, a settle's
+contact rows, a push's cone corrections, a contact normal's part within the object's
+motions). At that size
 `np.linalg.lstsq` costs about 14 microseconds a call on this project's machine, nearly
 all of it in its wrapper; a Cholesky factorisation in Python floats costs 5.5 at two
 unknowns and 8 at three (a 3 x 3 with a zero row).
@@ -13,7 +14,7 @@ import math
 
 import numpy as np
 
-__all__ = ["solve_psd"]
+__all__ = ["solve3", "solve_psd"]
 
 _MAX_PLAIN = 4  # unknowns up to which the plain-float factorisation is the quicker
 
@@ -88,3 +89,33 @@ def _plain(A: list[list[float]], bb: list[float], rtol: float) -> list[float] | 
                 if abs(r) > 1e-7 * scale:
                     return None
     return y
+
+
+def solve3(A: np.ndarray, b0: float, b1: float, b2: float) -> np.ndarray | None:
+    """The solution of (A + 1e-9 I) y = b for a symmetric positive semi-definite 3 x 3 A,
+    by its Cholesky factors in plain floats (np.linalg.solve costs tens of microseconds
+    at this size); None where A + 1e-9 I is not positive definite."""
+    (a00, a01, a02), (_a10, a11, a12), (_a20, _a21, a22) = A.tolist()
+    a00 += 1e-9
+    a11 += 1e-9
+    a22 += 1e-9
+    if a00 <= 0.0:
+        return None
+    l00 = math.sqrt(a00)
+    l10, l20 = a01 / l00, a02 / l00
+    d1 = a11 - l10 * l10
+    if d1 <= 0.0:
+        return None
+    l11 = math.sqrt(d1)
+    l21 = (a12 - l20 * l10) / l11
+    d2 = a22 - l20 * l20 - l21 * l21
+    if d2 <= 0.0:
+        return None
+    l22 = math.sqrt(d2)
+    z0 = b0 / l00
+    z1 = (b1 - l10 * z0) / l11
+    z2 = (b2 - l20 * z0 - l21 * z1) / l22
+    y2 = z2 / l22
+    y1 = (z1 - l21 * y2) / l11
+    y0 = (z0 - l10 * y1 - l20 * y2) / l00
+    return np.array([y0, y1, y2])

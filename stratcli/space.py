@@ -16,7 +16,7 @@ import numpy as np
 from stratcli.distance import Geometry
 from stratcli.faces import BoxFaces, box_faces, face_mask
 from stratcli.goal import Goal
-from stratcli.linalg import solve_psd
+from stratcli.linalg import solve3, solve_psd
 from stratcli.projection import Projection, Projector
 from stratcli.scene import Scene
 from stratcli.stratum import Anchor, State, pin_rows, stack_rows, tangent_projector
@@ -89,36 +89,6 @@ class Segment:
     @property
     def last(self) -> State | None:
         return self.waypoints[-1].state if self.waypoints else None
-
-
-def _solve3(A: np.ndarray, b0: float, b1: float, b2: float) -> np.ndarray | None:
-    """The solution of (A + 1e-9 I) y = b for a symmetric positive semi-definite 3 x 3 A,
-    by its Cholesky factors in plain floats (np.linalg.solve costs tens of microseconds
-    at this size); None where A + 1e-9 I is not positive definite."""
-    (a00, a01, a02), (_a10, a11, a12), (_a20, _a21, a22) = A.tolist()
-    a00 += 1e-9
-    a11 += 1e-9
-    a22 += 1e-9
-    if a00 <= 0.0:
-        return None
-    l00 = math.sqrt(a00)
-    l10, l20 = a01 / l00, a02 / l00
-    d1 = a11 - l10 * l10
-    if d1 <= 0.0:
-        return None
-    l11 = math.sqrt(d1)
-    l21 = (a12 - l20 * l10) / l11
-    d2 = a22 - l20 * l20 - l21 * l21
-    if d2 <= 0.0:
-        return None
-    l22 = math.sqrt(d2)
-    z0 = b0 / l00
-    z1 = (b1 - l10 * z0) / l11
-    z2 = (b2 - l20 * z0 - l21 * z1) / l22
-    y2 = z2 / l22
-    y1 = (z1 - l21 * y2) / l11
-    y0 = (z0 - l10 * y1 - l20 * y2) / l00
-    return np.array([y0, y1, y2])
 
 
 class StratifiedSpace:
@@ -779,7 +749,7 @@ class StratifiedSpace:
                 return q
             J = geo.point_jacobian(body, x, jac)[:, cols]
             JW = J * winv
-            y = _solve3(JW @ J.T, hx, hy, hz)
+            y = solve3(JW @ J.T, hx, hy, hz)
             if y is None:
                 return None
             step = -(JW.T @ y)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from stratcli import linalg
-from stratcli.linalg import solve_psd
+from stratcli.linalg import solve3, solve_psd
 
 
 def _system(rng: np.random.Generator, n: int, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -54,3 +54,19 @@ def test_a_solvable_rank_deficient_system_takes_the_plain_path() -> None:
     assert y is not None
     assert y[2] == 0.0
     assert np.allclose(M @ np.array(y), b)
+
+
+def test_the_point_pin_solve_matches_numpy() -> None:
+    """`solve3` (the point pin's 3 x 3 solve in plain floats) gives what
+    np.linalg.solve gives for (A + 1e-9 I) y = b, and None where that is not positive
+    definite."""
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        J = rng.normal(size=(3, 7)) * rng.uniform(0.01, 1.0)
+        A = J @ J.T
+        b = rng.normal(size=3)
+        y = solve3(A, *b.tolist())
+        assert y is not None
+        assert np.allclose(y, np.linalg.solve(A + 1e-9 * np.eye(3), b), rtol=1e-9, atol=1e-12)
+    assert solve3(-np.eye(3), 1.0, 0.0, 0.0) is None
+    assert solve3(np.diag([1.0, -1.0, 1.0]), 1.0, 0.0, 0.0) is None

@@ -515,8 +515,9 @@ def test_a_break_opens_its_gap_to_the_approach_standoff() -> None:
     )
 
 
+@pytest.mark.parametrize("stalled_extends", [True, False])
 def test_a_growth_with_no_pose_left_to_push_from_extends_instead(
-    monkeypatch: pytest.MonkeyPatch,
+    stalled_extends: bool, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """Where every object pose of the tree has been passed over (`_LEAF_FAILS` growths
     that moved nothing), an object growth has nowhere to start: it says so, and with
@@ -531,24 +532,17 @@ def test_a_growth_with_no_pose_left_to_push_from_extends_instead(
     assert len(planner.states) == n
 
     scene = load_scene(TASKS / "planar_push.yaml")
-    for stalled_extends in (True, False):
-        update = {"object_focus": 1.0, "stalled_extends": stalled_extends}
-        cfg = scene.planner.model_copy(update=update)
-        focused = Planner(StratifiedSpace(dataclasses.replace(scene, planner=cfg)), seed=0)
-        extended: list[int] = []
-        grow = focused._extend
+    update = {"object_focus": 1.0, "stalled_extends": stalled_extends}
+    cfg = scene.planner.model_copy(update=update)
+    focused = Planner(StratifiedSpace(dataclasses.replace(scene, planner=cfg)), seed=0)
+    extended: list[int] = []
+    grow = focused._extend
 
-        def extend(
-            i: int,
-            target: np.ndarray,
-            target_active: tuple[int, ...],
-            grow: Any = grow,
-            extended: list[int] = extended,
-        ) -> None:
-            extended.append(i)
-            grow(i, target, target_active)
+    def extend(i: int, target: np.ndarray, target_active: tuple[int, ...]) -> None:
+        extended.append(i)
+        grow(i, target, target_active)
 
-        monkeypatch.setattr(focused, "_grow_object", lambda target: False)
-        monkeypatch.setattr(focused, "_extend", extend)
-        focused.solve(max_nodes=30, time_limit=1.0)
-        assert bool(extended) == stalled_extends
+    monkeypatch.setattr(focused, "_grow_object", lambda target: False)
+    monkeypatch.setattr(focused, "_extend", extend)
+    focused.solve(max_nodes=30, time_limit=1.0)
+    assert bool(extended) == stalled_extends

@@ -598,21 +598,3 @@ def test_plan_stats_carry_the_faults_of_the_search(point2d: StratifiedSpace) -> 
     st = result.stats
     assert sum(st.faults.values()) == st.rejected_projections
     assert all(isinstance(k, str) and v > 0 for k, v in st.faults.items())
-
-
-def test_the_point_pin_solve_matches_numpy() -> None:
-    """`_solve3` (the point pin's 3 x 3 solve in plain floats) gives what
-    np.linalg.solve gives for (A + 1e-9 I) y = b, and None where that is not positive
-    definite."""
-    from stratcli.space import _solve3
-
-    rng = np.random.default_rng(0)
-    for _ in range(200):
-        J = rng.normal(size=(3, 7)) * rng.uniform(0.01, 1.0)
-        A = J @ J.T
-        b = rng.normal(size=3)
-        y = _solve3(A, *b.tolist())
-        assert y is not None
-        assert np.allclose(y, np.linalg.solve(A + 1e-9 * np.eye(3), b), rtol=1e-9, atol=1e-12)
-    assert _solve3(-np.eye(3), 1.0, 0.0, 0.0) is None
-    assert _solve3(np.diag([1.0, -1.0, 1.0]), 1.0, 0.0, 0.0) is None
