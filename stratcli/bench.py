@@ -19,6 +19,7 @@ from typing import Any
 from stratcli import __version__
 from stratcli.errors import StratError
 from stratcli.fileio import append_line_atomic, check_writable
+from stratcli.plan import check_outputs, scene_file_name
 
 __all__ = [
     "TrialSpec", "run_trial", "run_bench", "check_bench", "check_backend", "read_trials",
@@ -195,6 +196,7 @@ def check_bench(tasks: Iterable[tuple[str, str]], out_dir: Path) -> None:
     for name in seen:
         check_writable(trials_path(out_dir, name), what="trials file")
         check_writable(out_dir / name / "plans", folder=True, what="plans folder")
+        check_outputs(out_dir / name / "plans", scene_file_name(name))
 
 
 def _import_ray() -> Any:

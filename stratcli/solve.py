@@ -8,7 +8,16 @@ from pathlib import Path
 
 from stratcli.errors import PlanningError, StratError
 from stratcli.fileio import check_writable
-from stratcli.plan import GoalRecord, PairRecord, Plan, Stats, relative_posix, save_plan
+from stratcli.plan import (
+    GoalRecord,
+    PairRecord,
+    Plan,
+    Stats,
+    check_outputs,
+    relative_posix,
+    save_plan,
+    scene_file_name,
+)
 from stratcli.plan import Waypoint as PlanWaypoint
 from stratcli.planner import Planner, PlanResult
 from stratcli.scene import Scene, load_scene
@@ -103,7 +112,7 @@ def to_plan(scene: Scene, result: PlanResult, *, seed: int, plan_path: Path) -> 
     """
     pairs = scene.pairs
     st = result.stats
-    model_name = f"{scene.name}.xml"
+    model_name = scene_file_name(scene.name)
     waypoints = [
         PlanWaypoint(
             qpos=[float(x) for x in wp.state.q],
@@ -181,8 +190,9 @@ def plan_task(
 
 
 def _check_out(scene: Scene, path: Path) -> None:
-    """Refuse a plan path that cannot be written, so that planning is not wasted on it."""
-    model = path.parent / f"{scene.name}.xml"  # where to_plan puts the model: beside the plan
+    """Refuse a plan path that cannot be written, or whose files would overwrite one that
+    strat did not write, so that planning is not wasted on it."""
+    model = path.parent / scene_file_name(scene.name)  # where to_plan puts the model
     if path.name == model.name:
         raise StratError(
             f"the plan file {path} would overwrite its own model (written beside it as "
@@ -190,3 +200,4 @@ def _check_out(scene: Scene, path: Path) -> None:
         )
     check_writable(path, what="plan file")
     check_writable(model, what="model file")
+    check_outputs(path.parent, model.name, plan_file=path, assets=bool(scene.assets))

@@ -200,7 +200,7 @@ def test_plan_writes_plan_and_model_and_check_accepts_it(strat: Invoke, tmp_path
     assert data["format"] == PLAN_FORMAT
     assert data["solved"] is True and data["status"] == "solved"
     assert (out.parent / data["model"]).is_file()
-    assert data["model"] == "point2d.xml"
+    assert data["model"] == "point2d.scene.xml"
     assert (out.parent / data["task"]).resolve() == (TASKS / "point2d.yaml").resolve()
     assert data["waypoints"][0]["move"] == "start"
     assert data["waypoints"][-1]["active"] == ["floor", "wall"]
@@ -218,7 +218,7 @@ def test_plan_default_path_and_seed(strat: Invoke, tmp_path: Path, monkeypatch: 
     assert result.exit_code == 0, raw(result)
     plan = tmp_path / "results" / "point2d" / "plans" / "seed0003.json"
     assert plan.is_file()
-    assert (plan.parent / "point2d.xml").is_file()
+    assert (plan.parent / "point2d.scene.xml").is_file()
     assert json.loads(plan.read_text())["seed"] == 3
     assert "seed 3" in flat(result)
     assert strat("check", plan.relative_to(tmp_path)).exit_code == 0
@@ -230,7 +230,9 @@ def test_plan_is_reproducible_for_a_seed(strat: Invoke, tmp_path: Path) -> None:
     assert strat("plan", TASKS / "point2d.yaml", "--seed", 5, "--out", b).exit_code == 0
     da, db = json.loads(a.read_text()), json.loads(b.read_text())
     assert da["waypoints"] == db["waypoints"]
-    assert (a.parent / "point2d.xml").read_text() == (b.parent / "point2d.xml").read_text()
+    assert (a.parent / "point2d.scene.xml").read_text() == (
+        b.parent / "point2d.scene.xml"
+    ).read_text()
 
 
 # ---------------------------------------------------------------------------------------
@@ -306,8 +308,10 @@ def test_check_plan_whose_model_was_deleted(
     strat: Invoke, solved_plan: Path, tmp_path: Path
 ) -> None:
     plan = copy_plan(solved_plan, tmp_path)
-    (tmp_path / "point2d.xml").unlink()
-    user_error(strat("check", plan), str(plan), str(tmp_path / "point2d.xml"), "does not exist")
+    (tmp_path / "point2d.scene.xml").unlink()
+    user_error(
+        strat("check", plan), str(plan), str(tmp_path / "point2d.scene.xml"), "does not exist"
+    )
 
 
 def test_check_plan_that_is_not_an_object(strat: Invoke, tmp_path: Path) -> None:
@@ -483,7 +487,7 @@ def test_plan_out_is_a_directory(strat: Invoke, tmp_path: Path) -> None:
     out = tmp_path / "plans"
     out.mkdir()
     user_error(strat("plan", TASKS / "point2d.yaml", "--out", out), str(out))
-    assert not (tmp_path / "point2d.xml").exists(), "a half-written plan: model without plan"
+    assert not (tmp_path / "point2d.scene.xml").exists(), "a half-written plan: model without plan"
 
 
 def test_plan_out_under_a_file(strat: Invoke, tmp_path: Path) -> None:
@@ -494,7 +498,7 @@ def test_plan_out_under_a_file(strat: Invoke, tmp_path: Path) -> None:
 
 
 def test_plan_out_named_as_its_own_model(strat: Invoke, tmp_path: Path) -> None:
-    out = tmp_path / "out" / "point2d.xml"  # the model is written beside the plan as this
+    out = tmp_path / "out" / "point2d.scene.xml"  # the model is written beside the plan as this
     user_error(strat("plan", TASKS / "point2d.yaml", "--out", out), str(out), "own model")
     assert not out.parent.exists()
 
@@ -552,7 +556,7 @@ def test_unreachable_goal_writes_an_unsolved_plan_that_checks(
     assert data["solved"] is False and data["status"] == status
     assert data["stats"]["goal_distance"] > 1.0
     assert data["waypoints"], "the path to the closest node is written"
-    assert data["model"] == "far.xml" and (out.parent / "far.xml").is_file()
+    assert data["model"] == "far.scene.xml" and (out.parent / "far.scene.xml").is_file()
 
     checked = strat("check", out)
     no_traceback(checked)
@@ -725,3 +729,38 @@ def test_console_script_plans_checks_and_reports_errors_without_traceback(
     assert "Traceback" not in raw(rejected)
     assert "no body 'flor'" in flat(rejected)
     assert not (tmp_path / "results").exists()
+
+
+def test_plan_out_inside_the_task_folder_leaves_the_task_byte_identical(
+    strat: Invoke, tmp_path: Path
+) -> None:
+    """The data-loss defect: a plan written beside its task must not overwrite the
+    task's scene, nor leave anything but its own files there."""
+    task = write_task(tmp_path, point2d())
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    out = tmp_path / "try.json"
+    result = strat("plan", task, "--out", out)
+    assert result.exit_code == 0, raw(result)
+    after = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    assert {k: v for k, v in after.items() if k in before} == before
+    assert sorted(set(after) - set(before)) == ["point2d.scene.xml", "try.json"]
+    assert strat("tasks", tmp_path).exit_code == 0
+    assert strat("check", out).exit_code == 0
+    again = strat("plan", task, "--out", out)  # strat's own outputs may be rewritten
+    assert again.exit_code == 0, raw(again)
+
+
+def test_plan_refuses_to_overwrite_a_scene_file_strat_did_not_write(
+    strat: Invoke, tmp_path: Path
+) -> None:
+    task = write_task(tmp_path, point2d())
+    theirs = tmp_path / "out" / "point2d.scene.xml"
+    theirs.parent.mkdir()
+    theirs.write_text("<mujoco/>\n")
+    user_error(
+        strat("plan", task, "--out", tmp_path / "out" / "p.json"),
+        str(theirs),
+        "not written by strat",
+    )
+    assert theirs.read_text() == "<mujoco/>\n"
+    assert sorted(p.name for p in theirs.parent.iterdir()) == ["point2d.scene.xml"]

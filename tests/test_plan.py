@@ -7,10 +7,11 @@ import json
 import os
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 
-from stratcli.errors import PlanError
+from stratcli.errors import PlanError, StratError
 from stratcli.fileio import (
     append_line_atomic,
     atomic_write_bytes,
@@ -113,7 +114,7 @@ def test_round_trip_is_exact_and_byte_identical(tmp_path: Path) -> None:
     first = (tmp_path / "a" / "plan.json").read_bytes()
     assert first == (tmp_path / "b" / "plan.json").read_bytes()
     assert first.decode() == dumps_plan(plan)
-    assert (tmp_path / "a" / "t.model.xml").read_text() == XML
+    assert (tmp_path / "a" / "t.model.xml").read_text().splitlines()[1:] == XML.splitlines()
     assert plan_model_path(loaded, tmp_path / "a" / "plan.json") == tmp_path / "a" / "t.model.xml"
 
 
@@ -175,14 +176,57 @@ def test_save_writes_assets_and_skips_identical_ones(tmp_path: Path) -> None:
     plan = dataclasses.replace(full_plan(), model="models/scene.xml")
     assets = {"mesh.stl": b"solid x\n", "sub/part.obj": b"v 0 0 0\n"}
     save_plan(plan, tmp_path / "plan.json", XML, assets)
-    mesh = tmp_path / "models" / "mesh.stl"
+    mesh = tmp_path / "models" / "scene.assets" / "mesh.stl"
     assert mesh.read_bytes() == b"solid x\n"
-    assert (tmp_path / "models" / "sub" / "part.obj").read_bytes() == b"v 0 0 0\n"
+    assert (tmp_path / "models" / "scene.assets" / "sub" / "part.obj").read_bytes() == b"v 0 0 0\n"
     inode = mesh.stat().st_ino
     save_plan(plan, tmp_path / "plan.json", XML, assets)
     assert mesh.stat().st_ino == inode  # identical file left alone
     save_plan(plan, tmp_path / "plan.json", XML, {"mesh.stl": b"solid y\n"})
     assert mesh.read_bytes() == b"solid y\n"
+
+
+MESH_XML = """<mujoco>
+  <asset><mesh name="m" file="a.obj"/></asset>
+  <worldbody><geom type="mesh" mesh="m"/></worldbody>
+</mujoco>
+"""
+TETRA = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n"
+
+
+def test_a_saved_scene_points_into_its_assets_folder_and_loads(tmp_path: Path) -> None:
+    plan = dataclasses.replace(full_plan(), model="t.scene.xml")
+    save_plan(plan, tmp_path / "plan.json", MESH_XML, {"a.obj": TETRA})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.json", "t.assets", "t.scene.xml"]
+    assert 'file="t.assets/a.obj"' in (tmp_path / "t.scene.xml").read_text()
+    assert mujoco.MjModel.from_xml_path(str(tmp_path / "t.scene.xml")).nmesh == 1
+
+
+@pytest.mark.parametrize(
+    ("name", "content", "what"),
+    [
+        ("t.scene.xml", MESH_XML, "scene file"),  # a user's MJCF of that name
+        ("plan.json", '{"mine": 1}\n', "plan file"),  # a user's JSON
+    ],
+)
+def test_save_never_overwrites_a_file_strat_did_not_write(
+    tmp_path: Path, name: str, content: str, what: str
+) -> None:
+    (tmp_path / name).write_text(content)
+    plan = dataclasses.replace(full_plan(), model="t.scene.xml")
+    with pytest.raises(StratError, match=f"{what} .*{name}.* strat never overwrites"):
+        save_plan(plan, tmp_path / "plan.json", MESH_XML, {"a.obj": TETRA})
+    assert (tmp_path / name).read_text() == content
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]
+
+
+def test_save_never_writes_into_an_assets_folder_strat_did_not_make(tmp_path: Path) -> None:
+    (tmp_path / "t.assets").mkdir()
+    (tmp_path / "t.assets" / "a.obj").write_bytes(b"mine")
+    plan = dataclasses.replace(full_plan(), model="t.scene.xml")
+    with pytest.raises(StratError, match="assets folder .*t.assets.* not made by strat"):
+        save_plan(plan, tmp_path / "plan.json", MESH_XML, {"a.obj": TETRA})
+    assert (tmp_path / "t.assets" / "a.obj").read_bytes() == b"mine"
 
 
 def test_records_from_scene_specs() -> None:
