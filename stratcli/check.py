@@ -3,16 +3,18 @@
 Nothing here is shared with the planner: the model is loaded from the MJCF written next to
 the plan, every gap is recomputed by brute force (`mj_kinematics`, then `mj_geomDistance`
 over every geom pair of every pair), and each rule of the stratified formulation is
-checked on the waypoints and on the midpoints between them. See `docs/plan-format.md`.
+checked on the waypoints and, continuously, on the segments between them (sub-steps no
+longer than a lever-arm bound lets any pair close its gap). See `docs/plan-format.md`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 import mujoco
 import numpy as np
@@ -20,7 +22,7 @@ import numpy as np
 from stratcli.errors import PlanError
 from stratcli.plan import PairRecord, Plan, load_plan, plan_model_path
 
-__all__ = ["CheckReport", "check_plan", "check_plan_model"]
+__all__ = ["CheckReport", "check_plan", "check_plan_model", "task_start"]
 
 _SLACK = 1e-6  # numerical slack on equalities and bounds [m or rad]
 _GOAL_SLACK = 1e-9
@@ -28,9 +30,13 @@ _DISTMAX = 1e3  # large enough that every gap is computed, not cut off [m]
 _MOVE_EPS = 1e-9  # a passive tangent coordinate changing by more than this moves [m or rad]
 _CONE_REL_SLACK = 2e-3  # cone slack relative to |v|
 _CONE_ABS_SLACK = 1e-7  # [m]
-_DEGENERATE = 1e-9  # witness points closer than this give no normal [m]
+_DEGENERATE = 1e-9  # witness points closer than this give no normal of their own [m]
+_NORMAL_STEP = 1e-6  # translation of the object geom for the normal at a touch [m]
+_MAX_SUBSTEPS = 20000  # sub-steps of one pair over one segment before it is called stuck
+_START_SLACK = 1e-9  # the first waypoint against the task's start [m or rad]
 _KEEP = 50  # violation messages kept in the report
 _PUSH_NORMAL = 0.15  # a face counts for keep_face where passive motions reach this of its normal
+_HINGE = int(mujoco.mjtJoint.mjJNT_HINGE)
 _MOVES = ("free", "within", "make", "break")
 _STATUSES = ("solved", "time_limit", "node_limit", "failed")
 
@@ -43,37 +49,50 @@ class CheckReport:
     """The result of re-checking a plan.
 
     Attributes:
-        ok: True when no rule is violated.
+        ok: True when no rule is violated (the plan is valid, solved or not).
+        solved: True when the plan says it reaches the goal (and `ok` then means it does).
+        status: The plan's status ("solved", "time_limit", ...).
         violations: The first 50 violation messages, in the order found.
         violation_count: How many violations there are in all.
         checked_waypoints: Waypoints whose configuration could be evaluated.
-        checked_midpoints: Midpoints between consecutive waypoints that were evaluated.
+        checked_substeps: Pair evaluations between waypoints (the continuous gap check).
         makes: Contacts made along the path, recomputed from the waypoint labels.
         breaks: Contacts broken along the path, recomputed from the waypoint labels.
-        max_penetration: Deepest penetration over waypoints and midpoints, max(0, -gap) [m].
+        max_penetration: Deepest penetration over waypoints and sub-steps, max(0, -gap) [m].
+        start_checked: The first waypoint was compared with the task's start.
     """
 
     ok: bool
+    solved: bool
+    status: str
     violations: list[str]
     violation_count: int
     checked_waypoints: int
-    checked_midpoints: int
+    checked_substeps: int
     makes: int
     breaks: int
     max_penetration: float
+    start_checked: bool = False
+
+    @property
+    def verdict(self) -> str:
+        """"ok, solved", "ok, unsolved (<status>)" or "<n> violation(s)": never a bare ok."""
+        if not self.ok:
+            return f"{self.violation_count} violation(s)"
+        return "ok, solved" if self.solved else f"ok, unsolved ({self.status})"
 
     def summary(self) -> str:
         """One line: verdict, counts, and the deepest penetration."""
-        verdict = "ok" if self.ok else f"{self.violation_count} violation(s)"
         return (
-            f"{verdict}: {self.checked_waypoints} waypoints, {self.checked_midpoints} "
-            f"midpoints, {self.makes} makes, {self.breaks} breaks, max penetration "
+            f"{self.verdict}: {self.checked_waypoints} waypoints, {self.checked_substeps} "
+            f"sub-steps, {self.makes} makes, {self.breaks} breaks, max penetration "
             f"{self.max_penetration:.3g} m"
         )
 
 
 def check_plan(path: str | os.PathLike[str]) -> CheckReport:
-    """Re-check the plan file at `path` against the model file it names.
+    """Re-check the plan file at `path` against the model file it names, and its first
+    waypoint against the start of the task file it names.
 
     Args:
         path: The plan file (JSON).
@@ -85,7 +104,58 @@ def check_plan(path: str | os.PathLike[str]) -> CheckReport:
         PlanError: The plan cannot be read, or its model file is missing or does not compile.
     """
     plan, model = plan_and_model(path)
-    return check_plan_model(plan, model)
+    start, problem = task_start(plan, Path(path), model)
+    report = _Checker(plan, model, start).run()
+    if problem is None:
+        return report
+    return dataclasses.replace(
+        report,
+        ok=False,
+        violations=[problem, *report.violations][:_KEEP],
+        violation_count=report.violation_count + 1,
+    )
+
+
+def task_start(
+    plan: Plan, plan_path: Path, model: mujoco.MjModel
+) -> tuple[np.ndarray | None, str | None]:
+    """The start qpos of the task file the plan names, in the plan's model, or why not.
+
+    Resolved from the task YAML alone, as the task format defines it: the model's qpos0,
+    then `start.keyframe`, then `start.qpos`, then the plan's locked joints.
+    """
+    from stratcli.errors import StratError
+    from stratcli.task import load_task
+
+    task_path = plan_path.parent / PurePosixPath(plan.task)
+    try:
+        task = load_task(task_path)
+    except StratError as exc:
+        return None, f"start: the plan's task file {task_path} cannot be read: {exc}"
+    qpos = model.qpos0.copy()
+    if task.start.keyframe is not None:
+        k = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, task.start.keyframe)
+        if k < 0:
+            return None, f"start: keyframe '{task.start.keyframe}' is not in the plan's model"
+        qpos[:] = model.key_qpos[k]
+    for name, value in (task.start.qpos or {}).items():
+        j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        if j < 0:
+            return None, f"start: joint '{name}' of start.qpos is not in the plan's model"
+        values = np.atleast_1d(np.asarray(value, dtype=float))
+        adr = int(model.jnt_qposadr[j])
+        qpos[adr : adr + len(values)] = values
+    for name, value in plan.locked_joints.items():
+        j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        if j >= 0:
+            qpos[int(model.jnt_qposadr[j])] = value
+    for j in range(model.njnt):
+        kind = int(model.jnt_type[j])
+        if kind in (_FREE, _BALL):
+            adr = int(model.jnt_qposadr[j]) + (3 if kind == _FREE else 0)
+            norm = float(np.linalg.norm(qpos[adr : adr + 4]))
+            qpos[adr : adr + 4] = qpos[adr : adr + 4] / norm if norm > 1e-12 else (1, 0, 0, 0)
+    return qpos, None
 
 
 def plan_and_model(path: str | os.PathLike[str]) -> tuple[Plan, mujoco.MjModel]:
@@ -112,17 +182,21 @@ def plan_and_model(path: str | os.PathLike[str]) -> tuple[Plan, mujoco.MjModel]:
     return plan, model
 
 
-def check_plan_model(plan: Plan, model: mujoco.MjModel) -> CheckReport:
+def check_plan_model(
+    plan: Plan, model: mujoco.MjModel, start: np.ndarray | None = None
+) -> CheckReport:
     """Re-check an in-memory plan against a compiled model (what `check_plan` does after loading).
 
     Args:
         plan: The plan.
         model: The model it was planned in.
+        start: The task's start qpos, which the first waypoint must equal; None skips that
+            rule (`check_plan` resolves it from the task file).
 
     Returns:
         The report.
     """
-    return _Checker(plan, model).run()
+    return _Checker(plan, model, start).run()
 
 
 # --- internals ------------------------------------------------------------------------------
@@ -180,6 +254,7 @@ class _Eval:
 
     phi: np.ndarray  # (npairs,) [m]
     fromto: np.ndarray  # (npairs, 6) witness points of the argmin geom pair (world) [m]
+    argmin: np.ndarray  # (npairs,) index into the pair's `geoms` of that geom pair
     xpos: np.ndarray  # (nbody, 3)
     xmat: np.ndarray  # (nbody, 9)
     geom_xpos: np.ndarray  # (ngeom, 3)
@@ -189,10 +264,14 @@ class _Eval:
 class _Checker:
     """Owns one MjData and walks the plan once; `run` returns the report."""
 
-    def __init__(self, plan: Plan, model: mujoco.MjModel) -> None:
+    def __init__(self, plan: Plan, model: mujoco.MjModel, start: np.ndarray | None) -> None:
         self.plan = plan
         self.m = model
         self.d = mujoco.MjData(model)
+        self.start = start
+        self.substeps = 0
+        # per pair, (nv,): a bound on how fast a tangent dof can close the pair's gap
+        self.levers: list[np.ndarray] = []
         self.tol = float(plan.contact_tol)
         self.messages: list[str] = []
         self.count = 0
@@ -357,6 +436,96 @@ class _Checker:
                 push |= 1 << plane
         self.faces[name] = (self.pairs.index(pair), faces, push)
 
+    # --- how fast a segment can close a gap ---------------------------------------------
+
+    def _geom_levers(self, g: int) -> np.ndarray:
+        """(nv,): per tangent dof, a bound on the speed of any point of geom g per unit of
+        that dof's rate: 1 for a slide, and for a rotation the distance from its anchor to
+        the geom's farthest point, bounded along the kinematic chain by the body offsets
+        (a rotation about an offset anchor moves its body's origin by twice the offset)."""
+        m = self.m
+        out = np.zeros(m.nv)
+        b = int(m.geom_bodyid[g])
+        rbound = float(m.geom_rbound[g]) if m.geom_rbound[g] > 0 else math.inf  # a plane
+        reach = float(np.linalg.norm(m.geom_pos[g])) + rbound  # body b's origin to the geom
+        while b > 0:
+            joints = range(int(m.body_jntadr[b]), int(m.body_jntadr[b]) + int(m.body_jntnum[b]))
+            offsets = 2.0 * sum(float(np.linalg.norm(m.jnt_pos[j])) for j in joints)
+            for j in joints:
+                lever = reach + float(np.linalg.norm(m.jnt_pos[j])) + offsets
+                adr, kind = int(m.jnt_dofadr[j]), int(m.jnt_type[j])
+                if kind == _FREE:
+                    out[adr : adr + 3] = 1.0
+                    out[adr + 3 : adr + 6] = lever
+                elif kind == _BALL:
+                    out[adr : adr + 3] = lever
+                elif kind == _HINGE:
+                    out[adr] = lever
+                else:
+                    out[adr] = 1.0
+            reach += float(np.linalg.norm(m.body_pos[b])) + offsets
+            b = int(m.body_parentid[b])
+        return out
+
+    def _pair_levers(self, pair: _Pair) -> np.ndarray:
+        """(nv,): a bound on how fast each tangent dof can change the pair's gap; a dof that
+        moves both sides moves them rigidly together and changes nothing."""
+        side1 = np.max([self._geom_levers(a) for a in {a for a, _ in pair.geoms}], axis=0)
+        side2 = np.max([self._geom_levers(b) for b in {b for _, b in pair.geoms}], axis=0)
+        both = (side1 > 0) & (side2 > 0)
+        return np.where(both, 0.0, side1 + side2)
+
+    def _pair_gap(self, pair: _Pair) -> float:
+        """The pair's gap at the configuration the MjData holds [m]."""
+        m, d = self.m, self.d
+        return min(mujoco.mj_geomDistance(m, d, a, b, _DISTMAX, None) for a, b in pair.geoms)
+
+    def _sweep(self, span: str, q0: np.ndarray, dq: np.ndarray, e0: _Eval, e1: _Eval) -> None:
+        """Every pair along q(t) = integratePos(q0, dq, t), t in (0, 1), continuously: from a
+        gap with margin g above what the pair may not cross (-contact_tol for a contact
+        pair, 0 for an apart one), no point can close it before t advances by g / rate,
+        with rate = sum |dq| x lever bound; so stepping by that much and evaluating there
+        crosses no surface unseen (conservative advancement). A pair already past its
+        bound at either waypoint is reported there, not again here."""
+        m, d = self.m, self.d
+        absdq = np.abs(dq)
+        q = np.empty_like(q0)
+        for i, pair in enumerate(self.pairs):
+            rate = float(absdq @ self.levers[i])
+            if rate <= 0.0:
+                continue
+            floor = -self.tol if pair.rec.contact else 0.0
+            if min(e0.phi[i], e1.phi[i]) <= floor:
+                continue
+            phi, t, steps = float(e0.phi[i]), 0.0, 0
+            while True:
+                margin = phi - floor
+                if steps and margin <= (0.0 if pair.rec.contact else _CONE_ABS_SLACK):
+                    what = "penetrates" if pair.rec.contact else "touches"
+                    self.bad(
+                        f"{span}: pair '{pair.rec.name}' {what} between the waypoints: gap "
+                        f"{_g(phi)} m at t = {t:.4f} of the segment (must stay "
+                        f"{'>= ' + _g(floor) if pair.rec.contact else '> 0'} m)"
+                    )
+                    break
+                t += margin / rate
+                if t >= 1.0:
+                    break
+                steps += 1
+                if steps > _MAX_SUBSTEPS:
+                    self.bad(
+                        f"{span}: pair '{pair.rec.name}' stays within {_g(margin)} m of its "
+                        f"bound for over {_MAX_SUBSTEPS} sub-steps: it cannot be shown clear"
+                    )
+                    break
+                q[:] = q0
+                mujoco.mj_integratePos(m, q, dq, t)
+                d.qpos[:] = q
+                mujoco.mj_kinematics(m, d)
+                phi = self._pair_gap(pair)
+                self.max_pen = max(self.max_pen, -phi)
+            self.substeps += steps
+
     # --- evaluation ----------------------------------------------------------------------
 
     def _evaluate(self, qpos: np.ndarray) -> _Eval:
@@ -366,18 +535,21 @@ class _Checker:
         mujoco.mj_kinematics(m, d)
         phi = np.full(len(self.pairs), np.inf)
         fromto = np.zeros((len(self.pairs), 6))
+        argmin = np.zeros(len(self.pairs), dtype=int)
         scratch = np.zeros(6)
         for i, pair in enumerate(self.pairs):
-            for g1, g2 in pair.geoms:
+            for k, (g1, g2) in enumerate(pair.geoms):
                 dist = mujoco.mj_geomDistance(m, d, g1, g2, _DISTMAX, scratch)
                 if dist < phi[i]:
                     phi[i] = dist
                     fromto[i] = scratch
+                    argmin[i] = k
         if len(self.pairs):
             self.max_pen = max(self.max_pen, float(-phi.min()))
         return _Eval(
             phi=phi,
             fromto=fromto,
+            argmin=argmin,
             xpos=d.xpos.copy(),
             xmat=d.xmat.copy(),
             geom_xpos=d.geom_xpos.copy(),
@@ -430,7 +602,7 @@ class _Checker:
 
     # --- 2, 3, 6 at one waypoint ---------------------------------------------------------
 
-    def _check_gaps(self, where: str, ev: _Eval, *, waypoint: bool) -> None:
+    def _check_gaps(self, where: str, ev: _Eval) -> None:
         for pair, phi in zip(self.pairs, ev.phi, strict=True):
             name = pair.rec.name
             if phi < -self.tol:
@@ -438,7 +610,7 @@ class _Checker:
                     f"{where}: pair '{name}' penetrates: gap {_g(phi)} m < -contact_tol = "
                     f"{_g(-self.tol)} m"
                 )
-            elif waypoint and not pair.rec.contact and phi <= 0.0:
+            elif not pair.rec.contact and phi <= 0.0:
                 self.bad(f"{where}: apart pair '{name}' touches: gap {_g(phi)} m (must be > 0)")
 
     def _check_labels(self, k: int, active: list[str], ev: _Eval | None) -> None:
@@ -575,8 +747,8 @@ class _Checker:
                         f"min_contacts = {self.plan.min_contacts}"
                     )
             for i, pair in enumerate(self.pairs):
-                if pair.rec.support and pair.rec.name in a0 and pair.rec.name in a1:
-                    self._check_cone(span, i, pair, e0, e1, q0)
+                if pair.rec.contact and pair.rec.name in a0 and pair.rec.name in a1:
+                    self._check_cone(span, i, pair, e0, e1)
         for pair in self.pairs:
             name = pair.rec.name
             if pair.rec.stick and name in a0 and name in a1:
@@ -605,35 +777,66 @@ class _Checker:
         base = d.xpos[body] + d.xmat[body].reshape(3, 3) @ local
         return (np.array(cols) - base).T / 1e-6
 
-    def _check_cone(
-        self, span: str, i: int, pair: _Pair, e0: _Eval, e1: _Eval, q0: np.ndarray
-    ) -> None:
-        if pair.object_side == 0:
-            return  # neither body moves with the passive coordinates
-        p1, p2 = e0.fromto[i, :3], e0.fromto[i, 3:]
+    def _inward_normal(self, i: int, pair: _Pair, ev: _Eval) -> tuple[np.ndarray, np.ndarray]:
+        """The pair's witness point on the object and the unit normal from the robot into
+        the object, in 3-D. Where the witness points coincide (an exact touch, an edge or a
+        corner) the normal is the gradient of the argmin geom pair's distance with respect
+        to translating the object's geom, by central differences: the direction in which
+        moving the object opens the gap fastest, defined at every touch."""
+        p1, p2 = ev.fromto[i, :3], ev.fromto[i, 3:]
         p_obj, p_rob = (p2, p1) if pair.object_side == 2 else (p1, p2)
         sep = float(np.linalg.norm(p_obj - p_rob))
-        if sep < _DEGENERATE:
-            return
-        n = (1.0 if e0.phi[i] >= 0.0 else -1.0) * (p_obj - p_rob) / sep  # robot into object
+        if sep >= _DEGENERATE:
+            return p_obj, (1.0 if ev.phi[i] >= 0.0 else -1.0) * (p_obj - p_rob) / sep
+        d = self.d
+        g1, g2 = pair.geoms[int(ev.argmin[i])]
+        g_obj = g2 if pair.object_side == 2 else g1
+        d.geom_xpos[:] = ev.geom_xpos
+        d.geom_xmat[:] = ev.geom_xmat
+        grad = np.zeros(3)
+        for axis in range(3):
+            for sign in (1.0, -1.0):
+                d.geom_xpos[g_obj] = ev.geom_xpos[g_obj]
+                d.geom_xpos[g_obj, axis] += sign * _NORMAL_STEP
+                grad[axis] += sign * mujoco.mj_geomDistance(self.m, d, g1, g2, _DISTMAX, None)
+        d.geom_xpos[g_obj] = ev.geom_xpos[g_obj]
+        norm = float(np.linalg.norm(grad))
+        return p_obj, grad / norm if norm > 0.0 else np.array([0.0, 0.0, 1.0])
+
+    def _check_cone(self, span: str, i: int, pair: _Pair, e0: _Eval, e1: _Eval) -> None:
+        """The contact point on the object moves within cone_deg of the 3-D inward normal
+        (a support pair) or at least not away from the robot (any other contact: no pull)."""
+        if pair.object_side == 0:
+            return  # neither body moves with the passive coordinates
+        p_obj, n = self._inward_normal(i, pair, e0)
         body = pair.body2 if pair.object_side == 2 else pair.body1
         local = e0.xmat[body].reshape(3, 3).T @ (p_obj - e0.xpos[body])
-        # only the part of the normal along which the object's coordinates can move the
-        # contact point pushes (a hand resting on top of a planar block has none)
-        n_eff = effective_normal(self._motion_range(q0, body, local), n)
-        if float(np.linalg.norm(n_eff)) < 0.3:
-            return
-        n = n_eff / float(np.linalg.norm(n_eff))
         v = self._world(e1, body, local) - p_obj
         speed = float(np.linalg.norm(v))
-        cos_a = math.cos(math.radians(pair.rec.cone_deg))
+        cone = pair.rec.cone_deg if pair.rec.support else 90.0
+        cos_a = math.cos(math.radians(cone))
         vn = float(v @ n)
         if vn < cos_a * speed - _CONE_REL_SLACK * speed - _CONE_ABS_SLACK:
             angle = math.degrees(math.acos(max(-1.0, min(1.0, vn / speed))))
+            rule = f"cone {_g(cone)} deg" if pair.rec.support else "a contact never pulls"
             self.bad(
                 f"{span}: pair '{pair.rec.name}' leaves its contact cone: the contact point "
-                f"on the object moves {_g(speed)} m at {_g(angle)} deg from the normal "
-                f"(cone {_g(pair.rec.cone_deg)} deg, v.n = {_g(vn)} m)"
+                f"on the object moves {_g(speed)} m at {_g(angle)} deg from the 3-D inward "
+                f"normal ({_g(n[0])}, {_g(n[1])}, {_g(n[2])}) ({rule}, v.n = {_g(vn)} m)"
+            )
+
+    def _check_start(self, qpos: np.ndarray) -> None:
+        start = self.start
+        assert start is not None
+        if start.shape != qpos.shape:
+            self.bad(f"waypoint 0: the task's start has {start.size} values, qpos {qpos.size}")
+            return
+        off = np.abs(qpos - start)
+        if float(off.max(initial=0.0)) > _START_SLACK:
+            j = int(np.argmax(off))
+            self.bad(
+                f"waypoint 0: qpos[{j}] = {_g(qpos[j])} is not the task's start {_g(start[j])} "
+                f"(off by {_g(off[j])}; the first waypoint must be the start)"
             )
 
     # --- 7. goal ---------------------------------------------------------------------------
@@ -707,8 +910,9 @@ class _Checker:
             self.bad(f"solved is {plan.solved} but status is '{plan.status}'")
         if plan.solved and not plan.waypoints:
             self.bad("the plan is solved but has no waypoints")
+        self.levers = [self._pair_levers(pair) for pair in self.pairs]
 
-        checked_waypoints = checked_midpoints = 0
+        checked_waypoints = 0
         makes = breaks = 0
         prev: tuple[np.ndarray, _Eval] | None = None
         qpos: np.ndarray | None = None
@@ -725,11 +929,13 @@ class _Checker:
                 breaks += len(before - set(wp.active))
             # 1. configuration
             qpos = self._check_qpos(k, wp.qpos)
+            if k == 0 and qpos is not None and self.start is not None:
+                self._check_start(qpos)
             ev = None
             if qpos is not None:
                 ev = self._evaluate(qpos)
                 checked_waypoints += 1
-                self._check_gaps(f"waypoint {k}", ev, waypoint=True)  # 2.
+                self._check_gaps(f"waypoint {k}", ev)  # 2.
             self._check_labels(k, wp.active, ev)  # 3.
             self._check_anchors(k, wp.active, wp.anchors, ev)  # 6.
             self._check_faces(k, wp.active, ev)  # 10.
@@ -738,12 +944,7 @@ class _Checker:
                     q0, e0 = prev
                     dq = np.zeros(self.m.nv)
                     mujoco.mj_differentiatePos(self.m, dq, 1.0, q0, qpos)
-                    mid = q0.copy()
-                    mujoco.mj_integratePos(self.m, mid, dq, 0.5)
-                    self._check_gaps(
-                        f"midpoint of waypoints {k - 1}-{k}", self._evaluate(mid), waypoint=False
-                    )
-                    checked_midpoints += 1
+                    self._sweep(f"waypoints {k - 1}-{k}", q0, dq, e0, ev)  # 2. between them
                     self._check_segment(k, q0, qpos, e0, ev)  # 4, 5, 6.
                 prev = (qpos, ev)
             else:
@@ -759,11 +960,14 @@ class _Checker:
             )
         return CheckReport(
             ok=self.count == 0,
+            solved=bool(plan.solved),
+            status=str(plan.status),
             violations=list(self.messages),
             violation_count=self.count,
             checked_waypoints=checked_waypoints,
-            checked_midpoints=checked_midpoints,
+            checked_substeps=self.substeps,
             makes=makes,
             breaks=breaks,
             max_penetration=self.max_pen,
+            start_checked=self.start is not None,
         )

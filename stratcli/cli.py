@@ -114,10 +114,12 @@ def check(
 ) -> None:
     """Re-check a plan against its model file, independently of the planner.
 
-    Verifies every pair's gap at every waypoint and interpolated midpoint, the active
-    labels, that the object moves only under the minimum-contact rule and inside its
-    contact cones, joint limits, sticking points, the faces of keep_face contacts, the
-    goal and the make/break counts. Exits 1 on any violation.
+    Verifies that the first waypoint is the task's start, every pair's gap at every
+    waypoint and continuously between them (sub-steps bounded by the joints' lever arms),
+    the active labels, that the object moves only under the minimum-contact rule and each
+    held contact inside its cone about the 3-D normal (never pulling), joint limits,
+    sticking points, the faces of keep_face contacts, the goal and the make/break counts.
+    The verdict says "ok, solved" or "ok, unsolved (status)"; exits 1 on any violation.
     """
     from stratcli.check import check_plan
 
@@ -127,10 +129,12 @@ def check(
         _fail(exc)
         return
     if report.ok:
+        colour = "green" if report.solved else "yellow"
         console.print(
-            f"[bold green]ok[/] {plan_file}: {report.checked_waypoints} waypoints, "
-            f"{report.checked_midpoints} midpoints, {report.makes} makes / {report.breaks} "
-            f"breaks, deepest penetration {report.max_penetration:.2g} m"
+            f"[bold {colour}]{report.verdict}[/] {plan_file}: {report.checked_waypoints} "
+            f"waypoints, {report.checked_substeps} sub-steps between them, {report.makes} "
+            f"makes / {report.breaks} breaks, deepest penetration "
+            f"{report.max_penetration:.2g} m"
         )
         return
     console.print(f"[bold red]{report.violation_count} violation(s)[/] in {plan_file}:")

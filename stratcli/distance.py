@@ -115,8 +115,6 @@ class Geometry:
         self._prev = self._results()
         self._prev_key: bytes | None = None
         self._prev_valid = False
-        self._last_normal = np.tile(np.array([0.0, 0.0, 1.0]), (self.npairs, 1))
-        self._normal_ok = np.zeros(self.npairs, dtype=bool)
         nv = model.nv
         self._jac1 = np.zeros((3, nv))
         self._jac2 = np.zeros((3, nv))
@@ -323,8 +321,9 @@ class Geometry:
         """Witness points p1 on body1, p2 on body2 and the normal n from body1 to body2.
 
         The normal is sign(phi) (p2 - p1) / |p2 - p1|: the difference flips in
-        penetration and the sign puts it back. When the points coincide the last good
-        normal of that pair is kept.
+        penetration and the sign puts it back. When the points coincide (an exact touch)
+        it is the distance's gradient under translating geom 1 (`_touch_normal`), a
+        function of the configuration alone, as `strat check` defines it.
         """
         k = self.argmin(i)
         if not self.queried[k] or self.phi_gp[k] >= self.cut_gp[k]:
@@ -344,13 +343,8 @@ class Geometry:
         nrm = math.sqrt(float(diff @ diff))
         if nrm > 1e-9:
             n = diff / nrm if self.phi_gp[k] >= 0 else -diff / nrm
-            self._last_normal[i] = n
-            self._normal_ok[i] = True
-        elif self._normal_ok[i]:
-            n = self._last_normal[i].copy()
         else:
             n = self._touch_normal(k)
-            self._last_normal[i] = n
         return p1.copy(), p2.copy(), n
 
     def _touch_normal(self, k: int, h: float = 1e-6) -> np.ndarray:

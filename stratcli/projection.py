@@ -23,6 +23,9 @@ _HOLD_TOLS = 2.0  # an apart pair held by hold_apart sits this many contact tole
 _HOLD_ITERS = 5  # Newton iterations a hold may take
 
 
+_SWEEP_DEPTH = 8  # halvings of a step before a gap is called uncertain
+
+
 @dataclass(frozen=True)
 class Projection:
     """The outcome of one projection.
@@ -77,26 +80,10 @@ class Projector:
         self.rejected = 0  # projections that did not converge, for the stats
         self.faults: dict[str, int] = {}  # ... by reason ("nan", "licq", "diverged", ...)
         self._any_stick = bool(np.any(self.stick))
-        # set by the space: a move of the robot alone cannot bring the object nearer an
-        # obstacle, so such a gap being small is no reason to check the move's midpoint
-        self.object_col_mask: np.ndarray | None = None  # (nv,) bool: the object's columns
-        self.robot_pairs: np.ndarray | None = None  # (npairs,) bool: pairs the robot changes
         # (npairs, nv): how fast a point of either body of a pair can move per unit of
-        # each coordinate [m]; a move dq brings a pair's bodies at most |dq| @ levers.T
-        # nearer halfway
+        # each coordinate [m], set by the space; a piece of a move dq changes a pair's
+        # gap at most |dq| @ levers.T (`crossings`)
         self.levers: np.ndarray | None = None
-
-    def _near(self, phi: np.ndarray, dq: np.ndarray) -> bool:
-        """Whether a gap that the move dq (nv,) can change is within a few tolerances, or
-        so small that the bodies could meet halfway through it (two ends apart do not make
-        a free midpoint: a finger passing a block's corner in one step)."""
-        close = phi < 5.0 * self.contact_tol
-        if self.levers is not None:
-            close |= phi < 0.5 * (self.levers @ np.abs(dq)) + self.contact_tol
-        if self.object_col_mask is not None and self.robot_pairs is not None:
-            if not np.any(dq[self.object_col_mask]):
-                close &= self.robot_pairs
-        return bool(np.any(close))
 
     # ----------------------------------------------------------------- pieces
     def evaluate(self, q: np.ndarray) -> np.ndarray:
@@ -139,26 +126,23 @@ class Projector:
         apart = self.apart if avoid is None else self.apart | (avoid & ~self._mask(active))
         contact = self.contact & ~apart
         scale = 1.0
-        # a surface within a few tolerances may be crossed between the ends of a step (a
-        # corner, a turning body): those steps are checked at their midpoint too, as
-        # `strat check` checks every segment
-        near = midpoint and self._near(phi, dq)
+        # a surface may be crossed between the ends of a step (a corner, a turning body,
+        # a thin body): such steps are swept continuously, as `strat check` checks them
+        sweep = midpoint
         mid_bad = np.zeros(len(phi), dtype=bool)
         hit_contact = hit_apart = mid_bad
         phi_new = phi
         for _ in range(8):
-            if near:
-                phi_mid = self.evaluate(self.clip(geo.integrate(q, 0.5 * scale * dq)))
-                # only a midpoint deeper than the start counts (a projection may start
-                # inside and come out)
-                mid_bad = (phi_mid < phi) & (
-                    (apart & (phi_mid <= 0.5 * tol)) | (contact & (phi_mid < -0.6 * tol))
-                )
+            q_new = self.clip(geo.integrate(q, scale * dq))
+            phi_new = self.evaluate(q_new)
+            if sweep:
+                n = geo.evaluations
+                mid_bad = self.crossings(q, phi, q_new, phi_new, self._mask(active), apart)
                 if mid_bad.any():
                     scale *= 0.5
                     continue
-            q_new = self.clip(geo.integrate(q, scale * dq))
-            phi_new = self.evaluate(q_new)
+                if geo.evaluations != n:  # the sweep left the geometry between the ends
+                    self.evaluate(q_new)
             inactive = ~self._mask(active)
             # an inactive contact must not pass its surface; a held one (a make's Newton
             # step overshooting on a curved or faceted body) must not sink past tolerance
@@ -194,18 +178,60 @@ class Projector:
             return q, phi, "penetration"
         return q_new, phi_new, ""
 
-    def midpoint_ok(self, q0: np.ndarray, q1: np.ndarray, phi0: np.ndarray) -> bool:
-        """Whether the midpoint of the segment q0-q1 is free (apart pairs apart, contact
-        pairs not sunk past tolerance); only checked when a gap at q0 is within a few
-        tolerances. Leaves the geometry at q1 when it evaluates."""
-        tol = self.contact_tol
-        dq = self.geo.difference(q0, q1)
-        if not self._near(phi0, dq):
-            return True
-        phi = self.evaluate(self.geo.integrate(q0, 0.5 * dq))
-        bad = (self.apart & (phi <= 0.5 * tol)) | (self.contact & (phi < -0.6 * tol))
-        ok = not np.any(bad & (phi < phi0))
-        self.evaluate(q1)
+    def crossings(
+        self,
+        q0: np.ndarray,
+        phi0: np.ndarray,
+        q1: np.ndarray,
+        phi1: np.ndarray,
+        held: np.ndarray,
+        apart: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """(npairs,) bool: the pairs not held that pass their surface (an apart pair 0, a
+        contact pair 0.6 tolerances deep) somewhere on the segment q0-q1, or that cannot
+        be shown not to; all False when the segment is clear.
+
+        Bisection with the lever bound: a piece [a, b] whose gaps at its ends are phi_a,
+        phi_b keeps every gap above (phi_a + phi_b - rate (b - a)) / 2 (rate = levers @
+        |dq|), so only pieces where that bound reaches the surface are split and
+        evaluated. Pairs already past their surface at an end are the caller's to judge.
+        Leaves the geometry wherever it last evaluated."""
+        geo = self.geo
+        apart = self.apart if apart is None else apart
+        floor = np.where(apart, 0.0, -0.6 * self.contact_tol)
+        watch = ~held & (phi0 > floor) & (phi1 > floor)
+        dq = geo.difference(q0, q1)
+        if self.levers is None:  # no bound: the midpoint alone
+            pm = self.evaluate(geo.integrate(q0, 0.5 * dq))
+            return watch & (pm <= floor)
+        rate = self.levers @ np.abs(dq)
+        stack = [(0.0, 1.0, phi0, phi1, 0)]
+        while stack:
+            a, b, pa, pb, depth = stack.pop()
+            need = watch & (0.5 * (pa + pb - rate * (b - a)) <= floor)
+            if not need.any():
+                continue
+            if depth == _SWEEP_DEPTH:
+                return need
+            mid = 0.5 * (a + b)
+            pm = self.evaluate(geo.integrate(q0, mid * dq))
+            bad = watch & (pm <= floor)
+            if bad.any():
+                return bad
+            stack.append((mid, b, pm, pb, depth + 1))
+            stack.append((a, mid, pa, pm, depth + 1))
+        return np.zeros(len(phi0), dtype=bool)
+
+    def segment_clear(
+        self, q0: np.ndarray, q1: np.ndarray, phi0: np.ndarray, held: Sequence[int]
+    ) -> bool:
+        """Whether no pair but the `held` ones passes its surface between q0 and q1
+        (`crossings`). Leaves the geometry at q1."""
+        phi1 = self.evaluate(q1)
+        n = self.geo.evaluations
+        ok = not self.crossings(q0, phi0, q1, phi1, self._mask(held)).any()
+        if self.geo.evaluations != n:
+            self.evaluate(q1)
         return ok
 
     def _mask(self, active: set[int] | Sequence[int]) -> np.ndarray:

@@ -190,7 +190,10 @@ class StratifiedSpace:
         self.support = np.array([p.support for p in scene.pairs], dtype=bool)
         self.contact_pairs = np.flatnonzero([p.contact for p in scene.pairs])
         self.support_pairs = np.flatnonzero(self.support)
-        self.cone_cos = np.array([math.cos(math.radians(p.cone_deg)) for p in scene.pairs])
+        # a support pushes within its cone; any other contact on the object must not pull
+        self.cone_cos = np.array(
+            [math.cos(math.radians(p.cone_deg)) if p.support else 0.0 for p in scene.pairs]
+        )
         # which side of each pair carries the object (moves with passive coordinates)
         self.object_side = np.zeros(len(scene.pairs), dtype=np.intp)  # 0: none, 1, 2
         for i, p in enumerate(scene.pairs):
@@ -247,8 +250,6 @@ class StratifiedSpace:
                 if faces is not None:
                     self._keep_face[i] = (int(body), faces)
                     self._push_planes[i] = self._pushable_planes(int(body), faces)
-        self.proj.object_col_mask = self._is_object_col.copy()
-        self.proj.robot_pairs = self.robot_pair.copy()
         self._jac = np.zeros((3, self.nv))
         # fixed directions in the object's coordinates that a push may turn toward when
         # the asked motion leaves a contact cone (deterministic: no generator in a move)
@@ -1387,7 +1388,7 @@ class StratifiedSpace:
         that every piece has a free midpoint: the midpoint is projected onto the stratum
         and each half refined again, `depth` times at most. [] when the segment is fine
         as it is; None when it cannot be made so (the move ends there)."""
-        if self.proj.midpoint_ok(q0, q1, phi0):
+        if self.proj.segment_clear(q0, q1, phi0, active):
             return []
         if depth == 0:
             return None
@@ -1496,10 +1497,12 @@ class StratifiedSpace:
 
     # ------------------------------------------------------------------ cone
     def _cone_data(self, active: tuple[int, ...]) -> list[ConeRow]:
-        """Per active object contact that can push: (pair, J of its object contact point
-        (3, nv), inward normal within the object's motions (3,), cos of the cone
-        half-angle, J of the object body's origin (3, nv), the object body, the contact
-        point in the world (3,))."""
+        """Per active contact on the object: (pair, J of its object contact point (3, nv),
+        the 3-D inward normal (3,), cos of the cone half-angle, J of the object body's
+        origin (3, nv), the object body, the contact point in the world (3,)).
+
+        Every held contact on the object gets a row, about its 3-D normal as the paper
+        states the cone: a hand resting on a block's top admits no sideways push."""
         out = []
         geo = self.geo
         for i in active:
@@ -1512,19 +1515,9 @@ class StratifiedSpace:
             else:
                 body, p_o, n_in = int(geo.body1[i]), p1, -n
             J = geo.point_jacobian(body, p_o)
-            # only the part of the normal along which the object's coordinates can move
-            # the contact point pushes: a hand resting on the top of a planar block
-            # neither pushes nor pulls it, so that contact gets no cone
-            Jo = J[:, self.object_cols]  # (3, k)
-            n_eff = Jo @ solve_psd(Jo.T @ Jo, Jo.T @ n_in)  # its projection onto Jo's range
-            ne = _norm(n_eff)
-            # `strat check` skips a contact below 0.3 at its own witness points; a lower
-            # bar here keeps every contact it tests tested by the planner too
-            if ne < 0.15:
-                continue
             com = geo.data.xpos[body].copy()
             Jc = geo.point_jacobian(body, com)
-            out.append((i, J, n_eff / ne, self.cone_cos[i], Jc, body, p_o))
+            out.append((i, J, n_in, self.cone_cos[i], Jc, body, p_o))
         return out
 
     def _cone_points(

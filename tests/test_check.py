@@ -11,9 +11,16 @@ from pathlib import Path
 from typing import Any
 
 import mujoco
+import numpy as np
 import pytest
 
-from stratcli.check import CheckReport, check_plan, effective_normal
+from stratcli.check import (
+    CheckReport,
+    check_plan,
+    check_plan_model,
+    effective_normal,
+    plan_and_model,
+)
 from stratcli.errors import PlanError
 from stratcli.plan import (
     BallGoalRecord,
@@ -140,9 +147,22 @@ def make_plan(
 
 
 def run(tmp_path: Path, plan: Plan, xml: str) -> CheckReport:
+    """Save the plan with its model and re-check it from the files, with its own first
+    waypoint as the task's start (these plans have no task file; the start rule has tests
+    of its own on a real task)."""
+    return check_saved(save(tmp_path, plan, xml))
+
+
+def save(tmp_path: Path, plan: Plan, xml: str) -> Path:
     path = tmp_path / "plans" / "plan.json"
     save_plan(plan, path, xml)
-    return check_plan(path)
+    return path
+
+
+def check_saved(path: Path) -> CheckReport:
+    loaded, model = plan_and_model(path)
+    start = np.array(loaded.waypoints[0].qpos) if loaded.waypoints else None
+    return check_plan_model(loaded, model, start)
 
 
 def only(report: CheckReport, *needles: str) -> str:
@@ -189,10 +209,10 @@ def replace_wp(plan: Plan, k: int, **changes: Any) -> Plan:
 def test_clean_plan_passes(tmp_path: Path) -> None:
     report = run(tmp_path, sphere_plan(), SPHERE_BOX)
     assert report.ok, report.violations
-    assert (report.checked_waypoints, report.checked_midpoints) == (5, 4)
+    assert report.checked_waypoints == 5 and report.checked_substeps > 0
     assert (report.makes, report.breaks) == (1, 1)
     assert report.max_penetration == 0.0
-    assert "ok" in report.summary()
+    assert report.summary().startswith("ok, solved: ")
 
 
 def test_missing_model_is_a_plan_error(tmp_path: Path) -> None:
@@ -224,7 +244,7 @@ def test_penetration_only_at_a_midpoint(tmp_path: Path) -> None:
         goal=GoalRecord(),
     )
     report = run(tmp_path, plan, SPHERE_BOX)
-    only(report, "midpoint of waypoints 0-1: pair 'touch' penetrates", "gap -0.15 m")
+    only(report, "waypoints 0-1: pair 'touch' penetrates between the waypoints")
 
 
 def test_wrong_active_labels(tmp_path: Path) -> None:
@@ -357,7 +377,7 @@ def test_dragging_sideways_needs_a_wide_cone(tmp_path: Path, cone_deg: float, ok
     report = run(tmp_path, plan, PUSH)
     assert report.ok is ok, report.violations
     if not ok:
-        only(report, "at 90 deg from the normal (cone 45 deg")
+        only(report, "at 90 deg from the 3-D inward normal (1, 0, 0) (cone 45 deg")
 
 
 def test_turning_the_block_uses_its_contact_point(tmp_path: Path) -> None:
@@ -425,7 +445,7 @@ def test_ball_joint_midpoint_penetration(tmp_path: Path) -> None:
     # The post sits on the rod's sweep at 45 deg: clear at 0 and 90 deg, hit half-way.
     xml = BALL.replace("POST", "0.2 0.2 0")
     report = run(tmp_path, ball_plan(xml, Q90Z), xml)
-    only(report, "midpoint of waypoints 0-1: pair 'clear' penetrates")
+    only(report, "waypoints 0-1: pair 'clear' touches between the waypoints")
 
 
 def test_ball_goal(tmp_path: Path) -> None:
@@ -625,4 +645,113 @@ def test_a_plan_without_keep_face_reads_as_not_keeping_it(tmp_path: Path) -> Non
         assert pair.pop("keep_face") is True
     path.write_text(json.dumps(data))
     assert load_plan(path).pairs[0].keep_face is False
-    assert check_plan(path).ok
+    assert check_saved(path).ok
+
+
+# --- the paper's conditions, strictly (issue 31's five findings) --------------------------
+
+
+def test_a_hand_resting_on_top_cannot_push_the_block_sideways(tmp_path: Path) -> None:
+    """The cone is about the 3-D normal: a contact on the top of a planar block has the
+    normal (0, 0, -1), and sliding the block along x moves its point at 90 degrees."""
+    top = 0.025 + 0.015 + 0.0005  # pusher centre above the block's centre, in contact
+    held = [[0.0, 0.0, top, 0.0, 0.0, 0.0], [0.03, 0.0, top, 0.03, 0.0, 0.0]]
+    leave = [0.03, 0.0, 0.1, 0.03, 0.0, 0.0]
+    plan = held_plan(PUSH_UP, [0.0, 0.0, 0.1, 0.0, 0.0, 0.0], held, leave, False)
+    pair = record(PUSH_UP, "push", "pusher", "block", support=True, cone_deg=45.0)
+    plan = dataclasses.replace(plan, goal=GoalRecord(), pairs=[pair])
+    report = run(tmp_path, plan, PUSH_UP)
+    only(
+        report,
+        "waypoints 1-2: pair 'push' leaves its contact cone",
+        "at 90 deg from the 3-D inward normal (0, 0, -1) (cone 45 deg",
+    )
+
+
+# A second disc pusher beside the PUSH block: qpos = (px, py, bx, by, byaw, ox, oy).
+TWO = PUSH.replace(
+    "</worldbody>",
+    """<body name="other" pos="0 0 0.03">
+      <joint name="ox" type="slide" axis="1 0 0"/>
+      <joint name="oy" type="slide" axis="0 1 0"/>
+      <geom name="other" type="sphere" size="0.015"/>
+    </body>
+  </worldbody>""",
+)
+
+
+@pytest.mark.parametrize("support", [True, False])
+def test_every_held_contact_is_checked_not_only_the_nearest(tmp_path: Path, support: bool) -> None:
+    """The pusher on -x pushes the block +x well inside its cone; the second contact, on
+    +x with the larger gap, is dragged along behind (a pull). Both are held: the pull is
+    reported, for a support (its cone) and for any other contact (no pull)."""
+    a, b = -0.0655, 0.0658  # pusher gaps 0.5 mm and 0.8 mm
+    qs = [
+        [-0.2, 0.0, 0.0, 0.0, 0.0, 0.3, 0.0],
+        [a, 0.0, 0.0, 0.0, 0.0, b, 0.0],
+        [a + 0.02, 0.0, 0.02, 0.0, 0.0, b + 0.02, 0.0],
+        [-0.2, 0.0, 0.02, 0.0, 0.0, 0.3, 0.0],
+    ]
+    pairs = [
+        record(TWO, "push", "pusher", "block", support=True, cone_deg=45.0),
+        record(TWO, "drag", "other", "block", support=support, cone_deg=45.0),
+    ]
+    waypoints = [
+        wp(qs[0], [], "start"),
+        wp(qs[1], ["push", "drag"], "make"),
+        wp(qs[2], ["push", "drag"], "within"),
+        wp(qs[3], [], "break"),
+    ]
+    plan = make_plan(waypoints, pairs, GoalRecord(), passive_joints=["bx", "by", "byaw"])
+    plan = dataclasses.replace(plan, min_contacts=1)
+    report = run(tmp_path, plan, TWO)
+    rule = "cone 45 deg" if support else "a contact never pulls"
+    only(report, "waypoints 1-2: pair 'drag' leaves its contact cone", "at 180 deg", rule)
+
+
+def test_an_exact_touch_still_has_a_normal(tmp_path: Path) -> None:
+    """Witness points that coincide (gap exactly 0) give the normal of the distance's
+    gradient, so a pull there is caught rather than skipped."""
+    plan = replace_wp(push_plan(), 1, qpos=[-0.065, 0.0, 0.0, 0.0, 0.0])
+    plan = replace_wp(plan, 2, qpos=[-0.165, 0.0, -0.1, 0.0, 0.0])
+    plan = replace_wp(plan, 3, qpos=[-0.2, 0.0, -0.1, 0.0, 0.0])
+    plan = dataclasses.replace(plan, goal=GoalRecord())
+    report = run(tmp_path, plan, PUSH)
+    only(report, "waypoints 1-2: pair 'push' leaves its contact cone", "at 180 deg")
+
+
+# A sphere (radius 0.01) on a slide along x and a wall 4 mm thick at x = 0.2.
+THIN = """
+<mujoco>
+  <worldbody>
+    <body name="wall" pos="0.2 0 0"><geom name="wall" type="box" size="0.002 0.1 0.1"/></body>
+    <body name="ball">
+      <joint name="x" type="slide" axis="1 0 0" range="-1 1"/>
+      <geom name="ball" type="sphere" size="0.01"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+@pytest.mark.parametrize("contact", [True, False])
+def test_a_thin_body_crossed_away_from_the_midpoint_is_caught(
+    tmp_path: Path, contact: bool
+) -> None:
+    """From x = -0.5 to 0.5 the midpoint (x = 0) is 0.188 m clear and both ends are clear;
+    the wall is crossed at t = 0.7. A midpoint check passes this; the sweep does not."""
+    pair = record(THIN, "wall", "ball", "wall", contact=contact)
+    plan = make_plan([wp([-0.5], [], "start"), wp([0.5], [], "free")], [pair], GoalRecord())
+    report = run(tmp_path, plan, THIN)
+    what = "penetrates" if contact else "touches"
+    only(report, f"waypoints 0-1: pair 'wall' {what} between the waypoints", "t = 0.")
+
+
+def test_an_unsolved_plan_is_never_a_bare_ok(tmp_path: Path) -> None:
+    plan = dataclasses.replace(
+        sphere_plan(), solved=False, status="time_limit", message="time limit"
+    )
+    report = run(tmp_path, plan, SPHERE_BOX)
+    assert report.ok and not report.solved
+    assert report.verdict == "ok, unsolved (time_limit)"
+    assert report.summary().startswith("ok, unsolved (time_limit): ")

@@ -121,11 +121,14 @@ def solved_plan(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def copy_plan(plan: Path, folder: Path) -> Path:
-    """The plan and its model copied into `folder`."""
+    """The plan and its model copied into `folder`, its task path made to still point at
+    its task."""
     folder.mkdir(parents=True, exist_ok=True)
-    model = json.loads(plan.read_text())["model"]
-    shutil.copy(plan.parent / model, folder / model)
-    shutil.copy(plan, folder / plan.name)
+    data = json.loads(plan.read_text())
+    shutil.copy(plan.parent / data["model"], folder / data["model"])
+    task = (plan.parent / data["task"]).resolve()
+    data["task"] = Path(os.path.relpath(task, folder.resolve())).as_posix()
+    (folder / plan.name).write_text(json.dumps(data, indent=1))
     return folder / plan.name
 
 
@@ -209,7 +212,7 @@ def test_plan_writes_plan_and_model_and_check_accepts_it(strat: Invoke, tmp_path
     checked = strat("check", out)
     no_traceback(checked)
     assert checked.exit_code == 0, raw(checked)
-    assert flat(checked).startswith(f"ok {out}: ")
+    assert flat(checked).startswith(f"ok, solved {out}: ")
 
 
 def test_plan_default_path_and_seed(strat: Invoke, tmp_path: Path, monkeypatch: Any) -> None:
@@ -561,7 +564,7 @@ def test_unreachable_goal_writes_an_unsolved_plan_that_checks(
     checked = strat("check", out)
     no_traceback(checked)
     assert checked.exit_code == 0, raw(checked)
-    assert flat(checked).startswith("ok ")
+    assert flat(checked).startswith(f"ok, unsolved ({status}) ")
 
 
 # ---------------------------------------------------------------------------------------
@@ -713,7 +716,7 @@ def test_console_script_plans_checks_and_reports_errors_without_traceback(
     assert flat(planned).startswith("solved point2d")
     checked = run("check", out)
     assert checked.returncode == 0, raw(checked)
-    assert flat(checked).startswith("ok ")
+    assert flat(checked).startswith("ok, solved ")
 
     out.write_text(out.read_text()[:100])
     broken = run("check", out)
@@ -764,3 +767,30 @@ def test_plan_refuses_to_overwrite_a_scene_file_strat_did_not_write(
     )
     assert theirs.read_text() == "<mujoco/>\n"
     assert sorted(p.name for p in theirs.parent.iterdir()) == ["point2d.scene.xml"]
+
+
+def test_check_rejects_a_first_waypoint_off_the_tasks_start(
+    strat: Invoke, solved_plan: Path, tmp_path: Path
+) -> None:
+    plan = copy_plan(solved_plan, tmp_path)
+    assert strat("check", plan).exit_code == 0
+
+    def edit(d: dict[str, Any]) -> None:
+        d["waypoints"][0]["qpos"][0] += 1e-4  # 0.1 mm off the start
+
+    edit_plan(plan, edit)
+    result = strat("check", plan)
+    assert result.exit_code == 1, raw(result)
+    text = flat(result)
+    assert "1 violation(s)" in text
+    assert "waypoint 0: qpos[0]" in text and "is not the task's start" in text, text
+
+
+def test_check_needs_the_task_file_for_the_start(
+    strat: Invoke, solved_plan: Path, tmp_path: Path
+) -> None:
+    plan = copy_plan(solved_plan, tmp_path)
+    edit_plan(plan, lambda d: d.update(task="nowhere/task.yaml"))
+    result = strat("check", plan)
+    assert result.exit_code == 1, raw(result)
+    assert "start: the plan's task file" in flat(result) and "nowhere" in flat(result)
