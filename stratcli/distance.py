@@ -118,6 +118,8 @@ class Geometry:
         nv = model.nv
         self._jac1 = np.zeros((3, nv))
         self._jac2 = np.zeros((3, nv))
+        self._sweep_data: mujoco.MjData | None = None  # `geom_gaps_at`'s own, made at first use
+        self.sweep_queries = 0  # configurations `geom_gaps_at` placed, for profiling
         self.queries = 0  # mj_geomDistance calls, for profiling
         # evaluations not answered from the cache: a search's work, which, unlike its
         # time, does not drift with the machine's speed
@@ -307,6 +309,28 @@ class Geometry:
         dist = mujoco.mj_geomDistance
         pairs = zip(self._g1_list, self._g2_list, strict=True)
         return min((dist(m, d, a, b, cut, None) for a, b in pairs), default=cut)
+
+    # ------------------------------------------------------------------ sweeps
+    def geom_pair_of(self, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The geom pairs of `pairs` and, for each, its index into `pairs`."""
+        sizes = self._sizes[pairs]
+        owner = np.repeat(np.arange(len(pairs)), sizes)
+        first = np.repeat(self.starts[pairs] - np.cumsum(sizes) + sizes, sizes)
+        return first + np.arange(int(sizes.sum())), owner
+
+    def geom_gaps_at(self, qpos: np.ndarray, gps: np.ndarray) -> np.ndarray:
+        """The gaps of the geom pairs `gps` alone at `qpos` (capped at their cut-offs, so
+        lower bounds beyond them) [m], on a data of their own: the main state, its results
+        and its caches are left as they are, and `evaluations` does not count these."""
+        if self._sweep_data is None:
+            self._sweep_data = mujoco.MjData(self.model)
+        m, d = self.model, self._sweep_data
+        d.qpos[:] = qpos
+        mujoco.mj_kinematics(m, d)  # geom poses are all mj_geomDistance needs
+        self.sweep_queries += 1
+        g1, g2, cut = self._g1_list, self._g2_list, self._cut_list
+        dist = mujoco.mj_geomDistance
+        return np.array([dist(m, d, g1[k], g2[k], cut[k], None) for k in gps.tolist()])
 
     # --------------------------------------------------------------- geometry
     def argmin(self, i: int) -> int:

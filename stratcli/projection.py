@@ -24,6 +24,7 @@ _HOLD_ITERS = 5  # Newton iterations a hold may take
 
 
 _SWEEP_DEPTH = 8  # halvings of a step before a gap is called uncertain
+_HELD_SAMPLES = (0.5, 0.25, 0.75)  # where a held contact's gap is evaluated on a step
 
 
 @dataclass(frozen=True)
@@ -136,13 +137,10 @@ class Projector:
             q_new = self.clip(geo.integrate(q, scale * dq))
             phi_new = self.evaluate(q_new)
             if sweep:
-                n = geo.evaluations
                 mid_bad = self.crossings(q, phi, q_new, phi_new, self._mask(active), apart)
                 if mid_bad.any():
                     scale *= 0.5
                     continue
-                if geo.evaluations != n:  # the sweep left the geometry between the ends
-                    self.evaluate(q_new)
             inactive = ~self._mask(active)
             # an inactive contact must not pass its surface; a held one (a make's Newton
             # step overshooting on a curved or faceted body) must not sink past tolerance
@@ -187,52 +185,86 @@ class Projector:
         held: np.ndarray,
         apart: np.ndarray | None = None,
     ) -> np.ndarray:
-        """(npairs,) bool: the pairs not held that pass their surface (an apart pair 0, a
-        contact pair 0.6 tolerances deep) somewhere on the segment q0-q1, or that cannot
-        be shown not to; all False when the segment is clear.
+        """(npairs,) bool: the pairs that pass their surface (an apart pair 0, a contact
+        pair 0.6 tolerances deep) somewhere on the segment q0-q1, or that cannot be shown
+        not to; all False when the segment is clear.
 
-        Bisection with the lever bound: a piece [a, b] whose gaps at its ends are phi_a,
-        phi_b keeps every gap above (phi_a + phi_b - rate (b - a)) / 2 (rate = levers @
-        |dq|), so only pieces where that bound reaches the surface are split and
-        evaluated. Pairs already past their surface at an end are the caller's to judge.
-        Leaves the geometry wherever it last evaluated."""
+        Pairs not held: bisection with the lever bound. A piece [a, b] whose gaps at its
+        ends are phi_a, phi_b keeps every gap above (phi_a + phi_b - rate (b - a)) / 2
+        (rate = levers @ |dq|), so only pieces where that bound reaches the surface are
+        split and evaluated. Held pairs: their gap stays near zero by construction, where
+        that bound proves nothing, so they are evaluated at the quarter points, the
+        bound's slack left to `strat check`'s continuous sweep. Pairs already past their
+        surface at an end are the caller's to judge. The pieces are evaluated for the
+        geom pairs in doubt alone (`Geometry.geom_gaps_at`), leaving the geometry at q1."""
         geo = self.geo
         apart = self.apart if apart is None else apart
         floor = np.where(apart, 0.0, -0.6 * self.contact_tol)
-        watch = ~held & (phi0 > floor) & (phi1 > floor)
+        clear = (phi0 > floor) & (phi1 > floor)
+        watch = ~held & clear
         dq = geo.difference(q0, q1)
+        none = np.zeros(len(phi0), dtype=bool)
         if self.levers is None:  # no bound: the midpoint alone
-            pm = self.evaluate(geo.integrate(q0, 0.5 * dq))
-            return watch & (pm <= floor)
+            pairs = np.flatnonzero(clear)
+            gps, owner = geo.geom_pair_of(pairs)
+            bad = geo.geom_gaps_at(geo.integrate(q0, 0.5 * dq), gps) <= floor[pairs[owner]]
+            out = none.copy()
+            out[pairs[owner[bad]]] = True
+            return out
         rate = self.levers @ np.abs(dq)
-        stack = [(0.0, 1.0, phi0, phi1, 0)]
-        while stack:
-            a, b, pa, pb, depth = stack.pop()
-            need = watch & (0.5 * (pa + pb - rate * (b - a)) <= floor)
-            if not need.any():
-                continue
-            if depth == _SWEEP_DEPTH:
-                return need
-            mid = 0.5 * (a + b)
-            pm = self.evaluate(geo.integrate(q0, mid * dq))
-            bad = watch & (pm <= floor)
-            if bad.any():
-                return bad
-            stack.append((mid, b, pm, pb, depth + 1))
-            stack.append((a, mid, pa, pm, depth + 1))
-        return np.zeros(len(phi0), dtype=bool)
+        doubt = np.flatnonzero(watch & (0.5 * (phi0 + phi1 - rate) <= floor))
+        if len(doubt):
+            # down to the geom pairs: the geometry is at q1 (the caller evaluated it), so
+            # its per-geom-pair gaps there are known; at q0 the pair's gap bounds them all
+            gps, owner = geo.geom_pair_of(doubt)
+            pair = doubt[owner]
+            pa, pb, r, f = phi0[pair], geo.phi_gp[gps], rate[pair], floor[pair]
+            keep = 0.5 * (pa + pb - r) <= f
+            gps, pair, pa, pb, r, f = gps[keep], pair[keep], pa[keep], pb[keep], r[keep], f[keep]
+            # a piece carries only the geom pairs still in doubt on it
+            stack = [(0.0, 1.0, np.arange(len(gps)), pa, pb, 0)]
+            while stack:
+                a, b, idx, ga, gb, depth = stack.pop()
+                need = 0.5 * (ga + gb - r[idx] * (b - a)) <= f[idx]
+                if not need.any():
+                    continue
+                idx, ga, gb = idx[need], ga[need], gb[need]
+                if depth == _SWEEP_DEPTH:
+                    out = none.copy()
+                    out[pair[idx]] = True
+                    return out
+                mid = 0.5 * (a + b)
+                gm = geo.geom_gaps_at(geo.integrate(q0, mid * dq), gps[idx])
+                bad = gm <= f[idx]
+                if bad.any():
+                    out = none.copy()
+                    out[pair[idx[bad]]] = True
+                    return out
+                stack.append((mid, b, idx, gm, gb, depth + 1))
+                stack.append((a, mid, idx, ga, gm, depth + 1))
+        held_clear = np.flatnonzero(held & clear & (rate > 0.0))
+        if len(held_clear):
+            gps, owner = geo.geom_pair_of(held_clear)
+            pair = held_clear[owner]
+            # only the geom pairs the bound leaves in doubt (a held contact's own, not the
+            # hand's far boxes) are sampled
+            keep = 0.5 * (phi0[pair] + geo.phi_gp[gps] - rate[pair]) <= floor[pair]
+            gps, pair = gps[keep], pair[keep]
+            for t in _HELD_SAMPLES if len(gps) else ():
+                bad = geo.geom_gaps_at(geo.integrate(q0, t * dq), gps) <= floor[pair]
+                if bad.any():
+                    out = none.copy()
+                    out[pair[bad]] = True
+                    return out
+        return none
 
     def segment_clear(
         self, q0: np.ndarray, q1: np.ndarray, phi0: np.ndarray, held: Sequence[int]
     ) -> bool:
-        """Whether no pair but the `held` ones passes its surface between q0 and q1
-        (`crossings`). Leaves the geometry at q1."""
+        """Whether no pair passes its surface between q0 and q1 (`crossings`; the `held`
+        ones are sampled). Leaves the geometry at q1."""
         phi1 = self.evaluate(q1)
-        n = self.geo.evaluations
-        ok = not self.crossings(q0, phi0, q1, phi1, self._mask(held)).any()
-        if self.geo.evaluations != n:
-            self.evaluate(q1)
-        return ok
+        return not self.crossings(q0, phi0, q1, phi1, self._mask(held)).any()
 
     def _mask(self, active: set[int] | Sequence[int]) -> np.ndarray:
         m = np.zeros(len(self.contact), dtype=bool)

@@ -380,7 +380,7 @@ class StratifiedSpace:
         farthest any of the body's geoms reaches from the joint's anchor (geom centre plus
         bounding radius, the largest over `samples` configurations drawn within the
         limits, plus a tenth), for a slide 1. A pair's gap changes by at most the sum over
-        its two bodies (`Projector._near`)."""
+        its two bodies (`Projector.crossings`)."""
         m = self.model
         d = mujoco.MjData(m)
         rng = np.random.default_rng(1)

@@ -170,7 +170,7 @@ def test_killing_strat_plan_leaves_the_old_plan_or_the_new_one(tmp_path: Path) -
     plan = ("plan", TASKS / "planar_push.yaml", "--time-limit", PLAN_LIMIT)
     uncut = tmp_path / "uncut" / "plan.json"
     took = run(*plan, "--seed", PLAN_SEEDS[0], "--out", uncut)  # how long a whole run takes
-    model = (uncut.parent / "planar_push.xml").read_bytes()
+    model = (uncut.parent / "planar_push.scene.xml").read_bytes()
 
     # One plan path, written over and over by runs of alternating seeds: after each kill
     # it holds the plan of one whole run (the one before or the one cut) or nothing yet.
@@ -190,7 +190,7 @@ def test_killing_strat_plan_leaves_the_old_plan_or_the_new_one(tmp_path: Path) -
         if i < 2:  # at a random moment of a whole run
             kill_after(proc, rng.uniform(0.0, took))
         elif i == 2:  # as the model's write begins
-            kill_when(proc, writes(folder, containing("planar_push.xml")))
+            kill_when(proc, writes(folder, containing("planar_push.scene.xml")))
         else:  # a few milliseconds into the plan's write; then as it begins, over that plan
             delay = rng.uniform(0.0, 0.01) if i == 3 else 0.0
             kill_when(proc, writes(folder, containing("plan.json")), delay)
@@ -209,7 +209,7 @@ def test_killing_strat_bench_leaves_whole_lines_and_plans(tmp_path: Path) -> Non
     ref = tmp_path / "uncut"  # as deep as the killed runs' folder, so plans match bytes
     took = run(*bench, "--out", ref)
     plans = ref / "point2d" / "plans"
-    model = (plans / "point2d.xml").read_bytes()
+    model = (plans / "point2d.scene.xml").read_bytes()
     uncut = {p.name: p.read_bytes() for p in plans.glob("seed*.json")}
     assert len(uncut) == BENCH_TRIALS  # point2d solves in milliseconds: no seed is cut
 
@@ -226,7 +226,7 @@ def test_killing_strat_bench_leaves_whole_lines_and_plans(tmp_path: Path) -> Non
         if i < 2:  # at a random moment of a whole run
             kill_after(proc, rng.uniform(0.0, took))
         elif i < 4:  # as the write of a plan, or of the model, begins, a few trials in
-            part = "seed" if i == 2 else "point2d.xml"
+            part = "seed" if i == 2 else "point2d.scene.xml"
             ready = writes(folder / "point2d" / "plans", containing(part), rng.randint(1, 6))
             kill_when(proc, ready)
         else:  # just as this run's first record is appended

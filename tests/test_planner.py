@@ -89,10 +89,12 @@ def test_same_seed_same_plan_file(task: str, seed: int, tmp_path: Path) -> None:
     assert b"planning_time" not in first
     for out in outs:
         assert out.read_bytes() == first, f"{out} differs from {outs[0]}"
-        assert (out.parent / f"{task}.xml").read_bytes() == (
-            outs[0].parent / f"{task}.xml"
+        assert (out.parent / f"{task}.scene.xml").read_bytes() == (
+            outs[0].parent / f"{task}.scene.xml"
         ).read_bytes()
-        assert sorted(p.name for p in out.parent.iterdir()) == sorted(["plan.json", f"{task}.xml"])
+        assert sorted(p.name for p in out.parent.iterdir()) == sorted(
+            ["plan.json", f"{task}.scene.xml"]
+        )
 
 
 def test_every_node_lies_on_its_stratum() -> None:

@@ -374,14 +374,9 @@ def test_advance_refuses_to_touch_an_apart_pair(push: StratifiedSpace) -> None:
     np.testing.assert_array_equal(q2, q1)  # the failed move leaves q where it was
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="Projector.advance checks gaps only at the end of each step, so a step longer "
-    "than an obstacle is thick passes through it: with the default step_cap=inf one Newton "
-    "step jumps the pusher across the 4 cm obstacle and the projection converges on the far "
-    "side, against the class docstring ('without passing through any surface')",
-)
 def test_uncapped_projection_does_not_tunnel_through_an_apart_pair(push: StratifiedSpace) -> None:
+    """With the default step_cap=inf one Newton step would jump the pusher across the 4 cm
+    obstacle; the step is swept (`Projector.crossings`), so the projection stops before it."""
     proj = push.proj
     q0 = np.array([0.1, 0.0, 0.4, 0.0, 0.0])
     pr = proj.project(q0, (0,), (), push.robot_cols)
@@ -412,7 +407,7 @@ def test_advance_without_its_midpoint_leaves_the_check_to_the_caller(
     q1, _, reason = proj.advance(q, phi, dq, {0}, midpoint=False)
     assert push.geo.evaluations == n + 1
     assert reason == "" and q1[0] > 0.18  # jumped: its end is free
-    assert not proj.midpoint_ok(q, q1, phi)
+    assert not proj.segment_clear(q, q1, phi, (0,))
     assert push._refine(q, q1, phi, (), (), push.robot_cols, depth=0) is None
 
 
@@ -598,3 +593,17 @@ def test_plan_stats_carry_the_faults_of_the_search(point2d: StratifiedSpace) -> 
     st = result.stats
     assert sum(st.faults.values()) == st.rejected_projections
     assert all(isinstance(k, str) and v > 0 for k, v in st.faults.items())
+
+
+def test_a_sweep_finds_a_thin_body_the_midpoint_misses(push: StratifiedSpace) -> None:
+    """A step whose midpoint and ends are all clear of the obstacle but which crosses it
+    between the midpoint and an end: the bisection keeps splitting until it sees it."""
+    proj = push.proj
+    q0 = np.array([0.18 - 0.015 - 0.003, 0.0, 0.6, 0.0, 0.0])  # 3 mm before the obstacle
+    q1 = q0 + np.array([0.2, 0.0, 0.0, 0.0, 0.0])  # beyond it, and so is the midpoint
+    phi0 = proj.evaluate(q0)
+    phi_mid = proj.evaluate(push.geo.integrate(q0, 0.5 * push.difference(q0, q1)))
+    phi1 = proj.evaluate(q1)
+    assert min(phi0.min(), phi_mid.min(), phi1.min()) > 0.0
+    bad = proj.crossings(q0, phi0, q1, phi1, np.zeros(len(phi0), dtype=bool))
+    assert bad.any() and np.all(proj.apart[bad])  # the obstacle
