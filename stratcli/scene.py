@@ -921,6 +921,90 @@ def _resolve_goal(
     return GoalSpec(joints=tuple(joints), se2=se2, ball=ball, active=tuple(active))
 
 
+def _goal_qpos(model: mujoco.MjModel, goal: GoalSpec, start_qpos: np.ndarray) -> np.ndarray:
+    """The start with every goal part set to its target: the object at its goal pose."""
+    qpos = start_qpos.copy()
+    for _name, adr, value, _tol, _angle in goal.joints:
+        qpos[adr] = value
+    if goal.se2 is not None:
+        _names3, adrs, x, y, yaw, _pos_tol, _yaw_tol = goal.se2
+        qpos[list(adrs)] = (x, y, yaw)
+    if goal.ball is not None:
+        _name, adr, quat, _tol = goal.ball
+        qpos[adr : adr + 4] = quat
+    return qpos
+
+
+def _goal_slack(model: mujoco.MjModel, goal: GoalSpec, geoms: Sequence[int]) -> float:
+    """How far the goal's tolerances can move any point of `geoms` (the object's) [m]:
+    a position tolerance moves them by itself, an angle one by itself times their reach."""
+    reach = max(
+        (float(np.linalg.norm(model.geom_pos[g])) + float(model.geom_rbound[g]) for g in geoms),
+        default=0.0,
+    )
+    slack = 0.0
+    for _name, _adr, _value, tol, angle in goal.joints:
+        slack += tol * (reach if angle else 1.0)
+    if goal.se2 is not None:
+        slack += goal.se2[5] + min(goal.se2[6], math.pi) * reach
+    if goal.ball is not None:
+        slack += min(goal.ball[3], math.pi) * reach
+    return slack
+
+
+def _check_goal_clear(
+    r: _Resolver,
+    goal: GoalSpec,
+    start_qpos: np.ndarray,
+    pairs: Sequence[PairSpec],
+    passive_dofs: np.ndarray,
+) -> None:
+    """Refuse a goal that cannot hold: the object at its goal pose overlapping a body that
+    nothing moves (an obstacle, the table), further than the goal's tolerances could
+    undo. Only apart pairs between the object and fixed bodies are asked: the robot can
+    always move out of the way."""
+    model = r.model
+    dof_body = model.dof_bodyid
+    passive = set(int(d) for d in passive_dofs)
+
+    def movers(body: int) -> set[int]:
+        out: set[int] = set()
+        b = body
+        while b > 0:
+            out |= {int(d) for d in np.flatnonzero(dof_body == b)}
+            b = int(model.body_parentid[b])
+        return out
+
+    def kind(geoms: Sequence[int]) -> str:
+        dofs: set[int] = set().union(*(movers(int(model.geom_bodyid[g])) for g in geoms))
+        return "fixed" if not dofs else "object" if dofs <= passive else "robot"
+
+    data = mujoco.MjData(model)
+    data.qpos[:] = _goal_qpos(model, goal, start_qpos)
+    mujoco.mj_kinematics(model, data)
+    for p in pairs:
+        if p.contact:
+            continue
+        sides = {kind(p.geom_ids1), kind(p.geom_ids2)}
+        if sides != {"object", "fixed"}:
+            continue
+        gap = min(
+            mujoco.mj_geomDistance(model, data, a, b, 1.0, None)
+            for a in p.geom_ids1
+            for b in p.geom_ids2
+        )
+        obj = p.geom_ids1 if kind(p.geom_ids1) == "object" else p.geom_ids2
+        slack = _goal_slack(model, goal, obj)
+        if gap < -slack:
+            raise _fail(
+                r.where("goal"),
+                f"the object at its goal pose overlaps a fixed body: pair {p.name!r} "
+                f"({p.body1} / {p.body2}, kind: apart) has signed distance {gap:.4g} m, "
+                f"deeper than the goal's tolerances can move it ({slack:.4g} m); no plan "
+                "can reach this goal, so move the goal clear of it",
+            )
+
+
 # ---------------------------------------------------------------------------------------
 # Public functions
 
@@ -962,6 +1046,7 @@ def build_scene(task: Task, task_path: str | os.PathLike[str]) -> Scene:
         )
     start_qpos = _resolve_start(r, task, locked)
     goal = _resolve_goal(r, task, passive, start_qpos, pairs, entry_pairs)
+    _check_goal_clear(r, goal, start_qpos, pairs, passive_dofs)
     return Scene(
         name=task.name,
         task_path=path,

@@ -821,3 +821,22 @@ def test_fuzz_yaml_text(yaml_folder: Path, data: st.DataObject) -> None:
         load_scene(path)
     except (TaskError, ModelError) as exc:
         assert str(exc).strip()
+
+
+def test_a_goal_inside_an_obstacle_is_refused_before_planning() -> None:
+    """planar_push's obstacle spans x 0.18-0.22, y -0.18-0.06: a goal pose of the block
+    on it overlaps it by more than the goal's tolerances could undo."""
+    data = example()
+    data["goal"]["se2"].update(x=0.2, y=-0.06)
+    text = task_error(data)
+    assert "goal:" in text and "overlaps a fixed body" in text, text
+    assert "'block_obstacle'" in text or "block / obstacle" in text, text
+    assert "signed distance -0.0" in text, text
+
+
+def test_a_goal_its_tolerance_can_clear_is_accepted() -> None:
+    """Just touching the obstacle (a few mm deep) is within pos_tol: kept, the planner
+    may end anywhere in the tolerance."""
+    data = example()
+    data["goal"]["se2"].update(x=0.2, y=0.06 + 0.025 - 0.005, yaw_deg=0)
+    build(data)
