@@ -47,7 +47,12 @@ class TrialSpec:
     seed: int
     out_dir: str  # results root: <out_dir>/<task name>/trials.jsonl and plans/
     time_limit: float | None = None
+    simulate: bool = True  # replay a solved plan under MuJoCo dynamics (`strat simulate`)
+    perturb: bool = False  # ... and again under the perturbed frictions of `PERTURBED`
 
+
+# friction scales (support, contact) a plan is replayed under with `perturb`, by name
+PERTURBED = {"support_0.5x": (0.5, 1.0), "support_2x": (2.0, 1.0), "contact_0.5x": (1.0, 0.5)}
 
 # the plan stats each trial record carries beside its time
 _RECORD_STATS = ("makes", "breaks", "nodes", "path_length", "strata_visited", "goal_distance")
@@ -142,6 +147,8 @@ def run_trial(spec: TrialSpec) -> dict[str, object]:
             restarts=result.stats.restarts,  # trees discarded (`restart_nodes`)
             evaluations=result.stats.evaluations,  # the search's work, free of machine drift
         )
+        if spec.simulate and result.solved and scene.passive_joints:
+            record.update(_replays(path, perturb=spec.perturb))
     except StratError as exc:
         record.update(solved=False, status="failed", time_s=None, reason=str(exc))
     except Exception as exc:  # noqa: BLE001 - a crashing trial is a failed trial, with its reason
@@ -150,6 +157,30 @@ def run_trial(spec: TrialSpec) -> dict[str, object]:
         )
     record.update(machine=machine(), version=__version__, commit=_git_commit())
     return record
+
+
+def _replays(plan_path: Path, *, perturb: bool) -> dict[str, object]:
+    """The replay of a saved plan in physics, as trial record fields: `executes` and its
+    errors under the task's physics and, with `perturb`, `executes_<name>` for each of
+    `PERTURBED`. A replay that cannot run is recorded with its reason, not raised."""
+    from stratcli.simulate import simulate_file
+
+    try:
+        nominal = simulate_file(plan_path)
+    except StratError as exc:
+        return {"executes": None, "simulate_reason": str(exc)}
+    out: dict[str, object] = {
+        "executes": nominal.executes,
+        "sim_position_error": nominal.position_error,
+        "sim_angle_error_deg": nominal.angle_error_deg,
+        "sim_max_deviation": nominal.max_deviation,
+        "sim_first_off_waypoint": nominal.first_off_waypoint,
+        "sim_unstable_at": nominal.unstable_at,
+    }
+    for name, (support, contact) in PERTURBED.items() if perturb else ():
+        replay = simulate_file(plan_path, support_scale=support, contact_scale=contact)
+        out[f"executes_{name}"] = replay.executes
+    return out
 
 
 def trials_path(out_dir: Path, task_name: str) -> Path:
@@ -241,6 +272,8 @@ def run_bench(
     on_result: Callable[[str, dict[str, object]], None] | None = None,
     backend: str = "local",
     address: str | None = None,
+    simulate: bool = True,
+    perturb: bool = False,
 ) -> dict[str, list[dict[str, object]]]:
     """Run `trials` seeds of each (task name, task path) and append each record at once.
 
@@ -264,6 +297,9 @@ def run_bench(
         address: The Ray cluster (e.g. "auto", "ray://head:10001"); None connects to the
             one RAY_ADDRESS names, else starts a local Ray instance for the run. Ignored
             when Ray is already initialised in this process.
+        simulate: replay each solved plan under MuJoCo dynamics (`strat simulate`) and
+            record `executes` with its errors.
+        perturb: replay it also under each friction scaling of `PERTURBED`.
 
     Raises:
         StratError: see `check_bench` and `check_backend`, or the Ray cluster cannot be
@@ -282,7 +318,8 @@ def run_bench(
         done[name] = []
         for s in range(seed_base, seed_base + trials):
             if s not in have:
-                todo.append((name, TrialSpec(str(path), s, str(out_dir), time_limit)))
+                spec = TrialSpec(str(path), s, str(out_dir), time_limit, simulate, perturb)
+                todo.append((name, spec))
 
     def record(item: tuple[str, TrialSpec], rec: dict[str, object]) -> None:
         name = item[0]
@@ -366,7 +403,7 @@ def _absolute(spec: TrialSpec) -> TrialSpec:
     """The trial with absolute paths: a Ray worker's working directory is not ours."""
     return TrialSpec(
         str(Path(spec.task).absolute()), spec.seed, str(Path(spec.out_dir).absolute()),
-        spec.time_limit,
+        spec.time_limit, spec.simulate, spec.perturb,
     )  # fmt: skip
 
 
@@ -428,15 +465,41 @@ def _run_ray(pending: list[_Item], workers: int, address: str | None, record: _R
 
 
 def summarize(records: list[dict[str, object]]) -> dict[str, object]:
-    """solved/trials, median and quickest planning time, median makes/breaks of solved trials."""
+    """solved/trials; the planning time's median, quickest, slowest, 90th percentile and
+    mean (over every trial with a time, an unsolved one at the time it ran: its limit)
+    and its mean over solved trials; median makes/breaks of solved trials; and how many
+    solved plans were replayed in physics and executed (nominal, then each perturbation)."""
     solved = [r for r in records if r.get("solved")]
     # unsolved trials count with the time they ran (the limit); crashed ones have none
     times = [float(r["time_s"]) for r in records if r.get("time_s") is not None]  # type: ignore[arg-type]
-    return {
+    solved_times = [float(r["time_s"]) for r in solved if r.get("time_s") is not None]  # type: ignore[arg-type]
+    replayed = [r for r in solved if r.get("executes") is not None]
+    out: dict[str, object] = {
         "trials": len(records),
         "solved": len(solved),
         "median_time_s": statistics.median(times) if times else None,
         "min_time_s": min(times) if times else None,
+        "max_time_s": max(times) if times else None,
+        "p90_time_s": _percentile(times, 0.9) if times else None,
+        "mean_time_s": statistics.fmean(times) if times else None,
+        "mean_solved_time_s": statistics.fmean(solved_times) if solved_times else None,
         "median_makes": statistics.median([int(r["makes"]) for r in solved]) if solved else None,  # type: ignore[call-overload]
         "median_breaks": statistics.median([int(r["breaks"]) for r in solved]) if solved else None,  # type: ignore[call-overload]
+        "simulated": len(replayed),
+        "executes": sum(1 for r in replayed if r.get("executes")),
     }
+    for name in PERTURBED:
+        key = f"executes_{name}"
+        done = [r for r in replayed if r.get(key) is not None]
+        if done:
+            out[key] = (sum(1 for r in done if r.get(key)), len(done))
+    return out
+
+
+def _percentile(values: list[float], q: float) -> float:
+    """The q-quantile by linear interpolation between order statistics (numpy's default)."""
+    xs = sorted(values)
+    pos = q * (len(xs) - 1)
+    lo = int(pos)
+    hi = min(lo + 1, len(xs) - 1)
+    return xs[lo] + (xs[hi] - xs[lo]) * (pos - lo)

@@ -76,7 +76,7 @@ class CheckReport:
 
     @property
     def verdict(self) -> str:
-        """"ok, solved", "ok, unsolved (<status>)" or "<n> violation(s)": never a bare ok."""
+        """ "ok, solved", "ok, unsolved (<status>)" or "<n> violation(s)": never a bare ok."""
         if not self.ok:
             return f"{self.violation_count} violation(s)"
         return "ok, solved" if self.solved else f"ok, unsolved ({self.status})"

@@ -144,6 +144,84 @@ def check(
 
 
 @app.command()
+def simulate(
+    plan_file: Annotated[
+        Path, typer.Argument(metavar="PLAN", help="plan JSON written by `strat plan`")
+    ],
+    json_out: Annotated[
+        bool, typer.Option("--json", help="print the result as one JSON object")
+    ] = False,
+    support_friction_scale: Annotated[
+        float, typer.Option(help="multiply the table's friction under the object by this")
+    ] = 1.0,
+    contact_friction_scale: Annotated[
+        float, typer.Option(help="multiply the robot-object friction by this")
+    ] = 1.0,
+) -> None:
+    """Replay a plan under MuJoCo's contact dynamics and say where the object ends.
+
+    The robot is driven along the plan's path, slowly where it touches the object; the
+    object moves only as the contacts, its support's friction and its inertia make it:
+    a planar object rests on a table plane under gravity, an object on a pivot keeps its
+    joint with friction and damping (docs/physics.md). The physics comes from the task's
+    `physics:` section. Prints the final position and angle error against the goal,
+    whether they are within its tolerances, and the largest deviation from the plan.
+    Exits 0 when the plan executes, 1 when it does not.
+    """
+    import json
+
+    from stratcli.simulate import simulate_file
+
+    _require("--support-friction-scale", support_friction_scale, least=0.0, strict=True)
+    _require("--contact-friction-scale", contact_friction_scale, least=0.0, strict=True)
+    try:
+        with console.status("simulating...", spinner="dots"):
+            replay = simulate_file(
+                plan_file,
+                support_scale=support_friction_scale,
+                contact_scale=contact_friction_scale,
+            )
+    except StratError as exc:
+        _fail(exc)
+    if json_out:
+        print(json.dumps(replay.to_dict()))
+    else:
+        verdict = "executes" if replay.executes else "does not execute"
+        colour = "green" if replay.executes else "red"
+        tol = "" if replay.pos_tol is None else f" (tol {replay.pos_tol * 1000:.3g} mm)"
+        ang = "" if replay.angle_tol_deg is None else f" (tol {replay.angle_tol_deg:.3g} deg)"
+        console.print(f"[bold {colour}]{verdict}[/] {plan_file} in physics:", highlight=False)
+        table = Table(show_header=False, box=None, pad_edge=False)
+        table.add_row("final position error", f"{replay.position_error * 1000:.3g} mm{tol}")
+        table.add_row("final angle error", f"{replay.angle_error_deg:.3g} deg{ang}")
+        table.add_row(
+            "largest deviation",
+            f"{replay.max_deviation * 1000:.3g} mm, {replay.max_angle_deviation_deg:.3g} deg "
+            f"(waypoint {replay.worst_waypoint})",
+        )
+        if replay.unstable_at is not None:
+            table.add_row(
+                "unstable",
+                f"from waypoint {replay.unstable_at}: the robot pressed into an object physics "
+                "had left elsewhere; the replay stops there",
+            )
+        first = replay.first_off_waypoint
+        table.add_row(
+            "first off the plan",
+            "never" if first is None else f"waypoint {first} (>1 cm or >5 deg)",
+        )
+        ph = replay.physics
+        table.add_row(
+            "physics",
+            f"{replay.support}; friction robot-object {ph['contact_friction']:.3g}, support "
+            f"{ph['support_friction']:.3g}; {replay.duration:.3g} s simulated",
+        )
+        console.print(table)
+    if not replay.executes:
+        raise typer.Exit(1)
+
+
+@app.command()
 def tasks(
     folder: Annotated[Path, typer.Argument(help="folder of task YAML files")] = Path("tasks"),
 ) -> None:
@@ -247,11 +325,26 @@ def bench(
             "RAY_ADDRESS, else a local Ray instance started for the run)"
         ),
     ] = None,
+    simulate: Annotated[
+        bool,
+        typer.Option(
+            help="replay every solved plan under MuJoCo dynamics (strat simulate) and "
+            "record whether it executes"
+        ),
+    ] = True,
+    perturb: Annotated[
+        bool,
+        typer.Option(
+            help="replay it also with the table's friction at 0.5x and 2x and the contact "
+            "friction at 0.5x"
+        ),
+    ] = False,
 ) -> None:
     """Run many seeds per task, one worker process per trial capped to one thread.
 
     Each trial is timed as planning wall time after model load and appended at once to
-    <out>/<task>/trials.jsonl; plans go to <out>/<task>/plans/. With --backend ray the
+    <out>/<task>/trials.jsonl; plans go to <out>/<task>/plans/. Each solved plan is then
+    replayed in physics (after the timing; --no-simulate skips it). With --backend ray the
     same trials run as Ray tasks (--workers then caps how many run at once; by default
     Ray runs one per CPU of the cluster); task files and --out must be at the same paths
     on every node.
@@ -326,6 +419,8 @@ def bench(
                 on_result=on_result,
                 backend=backend,
                 address=address,
+                simulate=simulate,
+                perturb=perturb,
             )
         except (StratError, OSError) as exc:
             progress.stop()
@@ -333,16 +428,25 @@ def bench(
             return
     from stratcli.bench import read_trials, summarize, trials_path
 
-    t = Table("task", "solved", "median time", "quickest", "makes / breaks")
+    t = Table(
+        "task", "solved", "median time", "quickest", "90th pct", "slowest", "makes / breaks",
+        "executes in physics",
+    )  # fmt: skip
+
+    def ms(v: object) -> str:
+        return "-" if v is None else f"{float(v) * 1e3:.0f} ms"  # type: ignore[arg-type]
+
     for name, _ in named:
         sm = summarize(read_trials(trials_path(out, name)))
-        med, mn = sm["median_time_s"], sm["min_time_s"]
         t.add_row(
             name,
             f"{sm['solved']}/{sm['trials']}",
-            "-" if med is None else f"{float(med) * 1e3:.0f} ms",  # type: ignore[arg-type]
-            "-" if mn is None else f"{float(mn) * 1e3:.0f} ms",  # type: ignore[arg-type]
+            ms(sm["median_time_s"]),
+            ms(sm["min_time_s"]),
+            ms(sm["p90_time_s"]),
+            ms(sm["max_time_s"]),
             _makes_breaks(sm["median_makes"], sm["median_breaks"]),
+            f"{sm['executes']}/{sm['simulated']}" if sm["simulated"] else "-",
         )
     console.print(t)
     del results

@@ -112,6 +112,12 @@ class Row:
         median_time_s: Median planning time over every trial with a time [s]; unsolved
             trials count with the time they ran.
         min_time_s: Quickest planning time [s].
+        max_time_s: Slowest planning time [s] (an unsolved trial at its limit).
+        p90_time_s: 90th percentile of the planning time [s].
+        mean_time_s: Mean planning time over every trial with a time [s].
+        mean_solved_time_s: Mean planning time over solved trials [s].
+        simulated: Solved plans replayed in physics (`strat simulate`).
+        executes: Of those, the ones that executed (the object ended within the goal).
         median_makes: Median contacts made, over solved trials.
         median_breaks: Median contacts broken, over solved trials.
         machines: The distinct machines the trials ran on.
@@ -132,6 +138,12 @@ class Row:
     trials_file: Path
     paper: Published | None = None
     records: tuple[dict[str, object], ...] = field(default=(), repr=False, compare=False)
+    max_time_s: float | None = None
+    p90_time_s: float | None = None
+    mean_time_s: float | None = None
+    mean_solved_time_s: float | None = None
+    simulated: int = 0
+    executes: int = 0
 
     @property
     def ratio(self) -> float | None:
@@ -187,6 +199,12 @@ def build_table(results_dir: str | os.PathLike[str]) -> list[Row]:
                 trials_file=tp,
                 paper=PAPER.get(task),
                 records=tuple(records),
+                max_time_s=_opt_float(sm["max_time_s"]),
+                p90_time_s=_opt_float(sm["p90_time_s"]),
+                mean_time_s=_opt_float(sm["mean_time_s"]),
+                mean_solved_time_s=_opt_float(sm["mean_solved_time_s"]),
+                simulated=int(sm["simulated"]),  # type: ignore[call-overload]
+                executes=int(sm["executes"]),  # type: ignore[call-overload]
             )
         )
     if not rows:
@@ -241,7 +259,8 @@ def _int_cell(v: int | None) -> str:
 
 
 COLUMNS = (
-    "task", "n", "|I|", "solved", "median time", "quickest", "makes / breaks",
+    "task", "n", "|I|", "solved", "median time", "quickest", "90th pct", "slowest",
+    "mean (solved)", "makes / breaks", "executes in physics",
     "paper solved", "paper median", "paper quickest", "paper makes / breaks",
     "median / paper",
 )  # fmt: skip
@@ -256,7 +275,11 @@ def _cells(r: Row) -> list[str]:
         f"{r.solved}/{r.trials}",
         format_time(r.median_time_s),
         format_time(r.min_time_s),
+        format_time(r.p90_time_s),
+        format_time(r.max_time_s),
+        format_time(r.mean_solved_time_s),
         _mb(r.median_makes, r.median_breaks),
+        f"{r.executes}/{r.simulated}" if r.simulated else "-",
         "-" if p is None else f"{p.solved}/{p.trials}",
         "-" if p is None else format_time(p.median_time_s),
         "-" if p is None else format_time(p.min_time_s),
@@ -265,7 +288,7 @@ def _cells(r: Row) -> list[str]:
     ]
 
 
-_OURS = 7  # COLUMNS[:7] are ours, the rest the paper's
+_OURS = 11  # COLUMNS[:11] are ours, the rest the paper's
 
 
 def columns(rows: Sequence[Row]) -> tuple[str, ...]:
@@ -323,7 +346,13 @@ def _footnotes(rows: Sequence[Row], results_dir: Path) -> list[str]:
         + ".",
         "Time: planning wall time after model load; the median is over every trial with a "
         "time (an unsolved trial counts with the time it ran, a failed one without a time is "
-        "left out); makes / breaks: medians over solved trials.",
+        "left out); 90th pct, slowest: over the same trials; mean (solved): over solved "
+        "trials alone; makes / breaks: medians over solved trials.",
+        "Executes in physics: solved plans whose object, replayed by `strat simulate` under "
+        "the task's physics (docs/physics.md: the robot driven along the path, a planar object "
+        "free on a table plane under gravity with Coulomb friction, an object on a pivot with "
+        "the pivot's friction and damping), ends within the goal's tolerances, of those "
+        "replayed.",
     ]
     notes += _summary(
         "Reference workload (`stratcli.reference`, timed in each trial's worker before it "
@@ -377,8 +406,9 @@ def table_markdown(rows: Sequence[Row], results_dir: str | os.PathLike[str]) -> 
 
 
 CSV_FIELDS = (
-    "task", "n", "pairs", "solved", "trials", "median_time_s", "min_time_s", "median_makes",
-    "median_breaks", "paper_n", "paper_pairs", "paper_solved", "paper_trials",
+    "task", "n", "pairs", "solved", "trials", "median_time_s", "min_time_s", "p90_time_s",
+    "max_time_s", "mean_time_s", "mean_solved_time_s", "median_makes", "median_breaks",
+    "simulated", "executes", "paper_n", "paper_pairs", "paper_solved", "paper_trials",
     "paper_median_time_s", "paper_min_time_s", "paper_makes", "paper_breaks",
     "median_time_ratio", "machine", "made_by",
 )  # fmt: skip
@@ -400,7 +430,8 @@ def table_csv(rows: Sequence[Row], results_dir: str | os.PathLike[str]) -> str:
     for r in rows:
         p = r.paper
         ours = [r.n, r.pairs, r.solved, r.trials, r.median_time_s, r.min_time_s]
-        ours += [r.median_makes, r.median_breaks]
+        ours += [r.p90_time_s, r.max_time_s, r.mean_time_s, r.mean_solved_time_s]
+        ours += [r.median_makes, r.median_breaks, r.simulated, r.executes]
         paper: list[object] = [None] * 8
         if p is not None:
             paper = [p.n, p.pairs, p.solved, p.trials, p.median_time_s, p.min_time_s]
@@ -435,7 +466,8 @@ def table_tex(rows: Sequence[Row], results_dir: str | os.PathLike[str]) -> str:
     """The table as a LaTeX `table` with a booktabs `tabular` (needs \\usepackage{booktabs})."""
     notes = _footnotes(rows, Path(results_dir))
     head = [
-        "task", "$n$", r"$|\mathcal{I}|$", "solved", "median", "quickest", "make/break",
+        "task", "$n$", r"$|\mathcal{I}|$", "solved", "median", "quickest", "90th pct",
+        "slowest", "mean (solved)", "make/break", "executes",
         "solved", "median", "quickest", "make/break", "ratio",
     ][: len(columns(rows))]  # fmt: skip
     paper = len(head) > _OURS
@@ -454,8 +486,8 @@ def table_tex(rows: Sequence[Row], results_dir: str | os.PathLike[str]) -> str:
     ]
     if paper:
         lines += [
-            r" & \multicolumn{6}{c}{ours} & \multicolumn{4}{c}{paper} & \\",
-            r"\cmidrule(lr){2-7} \cmidrule(lr){8-11}",
+            r" & \multicolumn{10}{c}{ours} & \multicolumn{4}{c}{paper} & \\",
+            r"\cmidrule(lr){2-11} \cmidrule(lr){12-15}",
         ]
     lines += [
         " & ".join(head) + r" \\",

@@ -31,6 +31,7 @@ __all__ = [
     "JointGoal",
     "ModelSource",
     "Pair",
+    "Physics",
     "QposValue",
     "SE2Goal",
     "Start",
@@ -256,6 +257,31 @@ class Goal(_Section):
         return self
 
 
+class Physics(_Section):
+    """How `strat simulate` replays a plan under MuJoCo's contact dynamics (docs/physics.md)."""
+
+    contact_friction: float = Field(
+        0.5, gt=0, description="Coulomb friction between the robot and the object"
+    )
+    support_friction: float = Field(
+        0.3, gt=0, description="Coulomb friction of the table under a planar object (and obstacles)"
+    )
+    pivot_friction: float = Field(
+        0.002, ge=0, description="dry friction torque of an object's pivot joint [N m]"
+    )
+    pivot_damping: float = Field(
+        0.01, ge=0, description="viscous damping of an object's pivot joint [N m s/rad]"
+    )
+    speed: float = Field(
+        0.01, gt=0, description="top speed of any robot point while it touches the object [m/s]"
+    )
+    free_speed: float = Field(
+        0.2, gt=0, description="top speed of any robot point while it touches nothing [m/s]"
+    )
+    settle: float = Field(0.5, ge=0, description="time held still at the end [s]")
+    timestep: float = Field(0.001, gt=0, le=0.01, description="simulation time step [s]")
+
+
 class Task(_Section):
     """A whole task file."""
 
@@ -271,6 +297,7 @@ class Task(_Section):
     start: Start
     goal: Goal
     planner: PlannerConfig = PlannerConfig.model_validate({})  # frozen: one shared default
+    physics: Physics = Physics.model_validate({})  # frozen: one shared default
     seed: int = Field(0, ge=0)
 
 

@@ -113,4 +113,6 @@ planner:
   # the six unsolved at 30 s all solved within 60 s with restarts (14-39 s, one or two
   # each); without restarts five of the six did
   restart_nodes: 1200
+physics:
+  contact_friction: 1.0  # the fingertips' rubber: they stick
 seed: 0

@@ -26,7 +26,15 @@ import yaml
 from typer.testing import CliRunner
 
 from stratcli import __version__
-from stratcli.bench import check_backend, read_trials, run_bench, summarize, trials_path
+from stratcli.bench import (
+    TrialSpec,
+    check_backend,
+    read_trials,
+    run_bench,
+    run_trial,
+    summarize,
+    trials_path,
+)
 from stratcli.check import check_plan
 from stratcli.cli import app
 from stratcli.errors import StratError
@@ -401,9 +409,10 @@ def test_bench_command_prints_the_table(tmp_path: Path, monkeypatch: pytest.Monk
     ]
     (row,) = [r for r in rows if r and r[0] == "point2d"]
     assert row[1] == "2/2", row  # solved/trials
-    assert re.fullmatch(r"\d+ ms", row[2]) and re.fullmatch(r"\d+ ms", row[3]), row
-    makes, breaks = (float(v) for v in row[4].split("/"))
+    assert all(re.fullmatch(r"\d+ ms", row[k]) for k in (2, 3, 4, 5)), row  # times
+    makes, breaks = (float(v) for v in row[6].split("/"))
     assert (makes, breaks) == (2, 0), row  # point2d makes floor and wall, breaks nothing
+    assert row[7] == "-", row  # point2d has no object for physics to move
     assert len(lines(tmp_path / "r" / "point2d" / "trials.jsonl")) == 2
     assert not (tmp_path / "results").exists(), "--out is where everything goes"
 
@@ -609,3 +618,30 @@ def test_the_reference_workload_is_fixed_and_timed() -> None:
     short = reference.reference_time(steps=50, repeats=1)
     long = reference.reference_time(steps=800, repeats=1)
     assert 0 < short < long
+
+
+def test_summarize_shows_the_tail_and_the_replays() -> None:
+    records: list[dict[str, object]] = [
+        {"solved": True, "time_s": t, "makes": 2, "breaks": 1, "executes": ok}
+        for t, ok in ((1.0, True), (2.0, False), (3.0, True), (4.0, None))
+    ]
+    records.append({"solved": False, "time_s": 10.0})  # unsolved: counted at its limit
+    records.append({"solved": False, "time_s": None, "status": "failed"})  # no time
+    sm = summarize(records)
+    assert (sm["solved"], sm["trials"]) == (4, 6)
+    assert sm["median_time_s"] == 3.0 and sm["min_time_s"] == 1.0 and sm["max_time_s"] == 10.0
+    assert sm["p90_time_s"] == pytest.approx(4.0 + 0.6 * 6.0)  # numpy's linear quantile
+    assert sm["mean_time_s"] == pytest.approx(4.0) and sm["mean_solved_time_s"] == 2.5
+    assert (sm["executes"], sm["simulated"]) == (2, 3)  # one solved trial was not replayed
+
+
+def test_a_benched_plan_is_replayed_in_physics(tmp_path: Path) -> None:
+    """`strat bench` replays each solved plan (`executes` and its errors in the record)."""
+    rec = run_trial(TrialSpec(str(TASKS / "planar_push.yaml"), 0, str(tmp_path), 60.0))
+    assert rec["solved"] is True
+    assert isinstance(rec["executes"], bool)
+    assert isinstance(rec["sim_position_error"], float) and rec["sim_position_error"] >= 0.0
+    off = run_trial(
+        TrialSpec(str(TASKS / "planar_push.yaml"), 0, str(tmp_path), 60.0, simulate=False)
+    )
+    assert "executes" not in off

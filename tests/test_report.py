@@ -177,7 +177,7 @@ def test_table_files_are_written_and_well_formed(results: Path, tmp_path: Path) 
     table = [line for line in md.splitlines() if line.startswith("|")]
     assert len(table) == 2 + len(rows)
     widths = {len(re.split(r"(?<!\\)\|", line)) for line in table}
-    assert widths == {len(COLUMNS[:7]) + 2}
+    assert widths == {len(COLUMNS[:11]) + 2}
     assert command in md and machine in md
 
     text = (folder / "table.csv").read_text()
@@ -198,7 +198,7 @@ def test_table_files_are_written_and_well_formed(results: Path, tmp_path: Path) 
     body = tex[tex.index(r"\midrule") : tex.index(r"\bottomrule")].splitlines()[1:]
     assert len(body) == len(rows)
     for line in body:
-        assert line.endswith(r"\\") and line.count(" & ") == 6, line
+        assert line.endswith(r"\\") and line.count(" & ") == 10, line
     assert "% Made by `" + command in tex
     unescaped = tex.replace(r"\{", "").replace(r"\}", "")
     assert unescaped.count("{") == unescaped.count("}")

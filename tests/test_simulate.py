@@ -1,0 +1,150 @@
+"""Tests of `strat simulate`: the replay validated on pushes whose outcome is known, then
+run end to end on a planned T-block seed."""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize_scalar
+from test_check import make_plan, record, wp
+
+from stratcli.errors import StratError
+from stratcli.plan import GoalRecord, SE2GoalRecord, save_plan
+from stratcli.simulate import _FOOT, _GRID, Replay, simulate_file, simulate_plan
+from stratcli.task import Physics
+
+TASKS = Path(__file__).resolve().parents[1] / "tasks"
+HALF = (0.05, 0.025)  # the block's half length and width [m]
+
+# A disc pusher (radius 0.01) on x, y and a 10 x 5 x 5 cm, 0.5 kg block on x, y, yaw; the
+# pusher's centre 1 cm above the table, low on the block's face. qpos = (px, py, bx, by, byaw).
+BLOCK = """
+<mujoco>
+  <worldbody>
+    <body name="pusher" pos="0 0 0.011">
+      <joint name="px" type="slide" axis="1 0 0"/>
+      <joint name="py" type="slide" axis="0 1 0"/>
+      <geom name="pusher" type="sphere" size="0.01"/>
+    </body>
+    <body name="block" pos="0 0 0.025">
+      <joint name="bx" type="slide" axis="1 0 0"/>
+      <joint name="by" type="slide" axis="0 1 0"/>
+      <joint name="byaw" type="hinge" axis="0 0 1"/>
+      <geom name="block" type="box" size="0.05 0.025 0.025" mass="0.5"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+TOUCH = -0.0605  # the pusher's x touching the -x face (0.5 mm gap)
+
+
+def push(tmp_path: Path, offset: float, dist: float, **physics: float) -> Replay:
+    """Touch the -x face `offset` from its centre line and push `dist` along x (a negative
+    `dist` pulls); the goal is the block where a perfect push would leave it."""
+    waypoints = [
+        wp([-0.2, offset, 0.0, 0.0, 0.0], [], "start"),
+        wp([TOUCH, offset, 0.0, 0.0, 0.0], ["push"], "make"),
+        wp([TOUCH + dist, offset, 0.0, 0.0, 0.0], ["push"], "within"),
+    ]
+    moved = max(dist - 0.0005, 0.0)
+    goal = GoalRecord(
+        se2=SE2GoalRecord(
+            joints=["bx", "by", "byaw"],
+            qposadr=[2, 3, 4],
+            x=moved,
+            y=0.0,
+            yaw=0.0,
+            pos_tol=0.001,
+            yaw_tol=math.radians(1.0),
+        )
+    )
+    plan = make_plan(
+        waypoints,
+        [record(BLOCK, "push", "pusher", "block", support=True, cone_deg=45.0)],
+        goal,
+        passive_joints=["bx", "by", "byaw"],
+        min_contacts=1,
+    )
+    path = tmp_path / "plan.json"
+    save_plan(plan, path, BLOCK)
+    return simulate_plan(plan, path.with_name("model.xml"), Physics(settle=0.2, **physics))
+
+
+def yaw_of(replay: Replay) -> float:
+    w, x, y, z = replay.final_quat
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def quasi_static_turn(offset: float) -> float:
+    """The limit-surface prediction [rad per m of the block's x]: with the contact sticking
+    at (-a, offset) and the pusher moving along +x, the block's twist is the one of least
+    frictional power over its support (Peshkin and Sanderson's minimum-power principle),
+    the support being the replay's grid of equally loaded points under the block."""
+    a, b = HALF
+    us = np.linspace(-1.0, 1.0, _GRID) * (a - _FOOT)
+    vs = np.linspace(-1.0, 1.0, _GRID) * (b - _FOOT)
+    points = [(u, v) for u in us for v in vs]
+
+    def power(w: float) -> float:
+        vx, vy = 1.0 + w * offset, w * a  # the contact point moves with the pusher
+        return sum(math.hypot(vx - w * ry, vy + w * rx) for rx, ry in points)
+
+    w = float(minimize_scalar(power, bounds=(-100.0, 100.0), method="bounded").x)
+    return w / (1.0 + w * offset)
+
+
+def test_a_centred_push_moves_the_block_straight(tmp_path: Path) -> None:
+    replay = push(tmp_path, 0.0, 0.1)
+    assert replay.executes, replay
+    assert replay.position_error < 0.001 and replay.angle_error_deg < 1.0
+    assert abs(replay.final_position[1]) < 0.001
+
+
+@pytest.mark.parametrize("offset", [0.01, 0.02])
+def test_an_off_centre_push_turns_the_block_as_quasi_static_pushing_predicts(
+    tmp_path: Path, offset: float
+) -> None:
+    replay = push(tmp_path, offset, 0.011)
+    turn = yaw_of(replay) / replay.final_position[0]  # [rad per m]
+    predicted = quasi_static_turn(offset)
+    assert turn < 0.0 and predicted < 0.0  # above the centre line: clockwise
+    assert abs(turn / predicted - 1.0) < 0.2, (turn, predicted)
+
+
+def test_a_plan_that_pulls_leaves_the_block_behind(tmp_path: Path) -> None:
+    replay = push(tmp_path, 0.0, -0.05)
+    assert np.linalg.norm(replay.final_position[:2]) < 1e-4
+    assert replay.max_deviation < 1e-4
+
+
+def test_less_friction_under_the_block_is_still_a_straight_push(tmp_path: Path) -> None:
+    replay = push(tmp_path, 0.0, 0.1, support_friction=0.15)
+    assert replay.executes, replay
+
+
+def test_a_plan_without_an_object_is_refused(tmp_path: Path) -> None:
+    plan = make_plan([wp([0.0, 0.0, 0.0, 0.0, 0.0], [], "start")], [], GoalRecord())
+    path = tmp_path / "plan.json"
+    save_plan(plan, path, BLOCK)
+    with pytest.raises(StratError, match="no passive joints"):
+        simulate_plan(plan, path.with_name("model.xml"), Physics())
+
+
+@pytest.mark.skipif(
+    not os.environ.get("MENAGERIE_ROOT"), reason="needs Menagerie (set MENAGERIE_ROOT)"
+)
+def test_a_tblock_seed_planned_and_simulated_end_to_end(tmp_path: Path) -> None:
+    from stratcli.solve import plan_task
+
+    out = tmp_path / "p.json"
+    outcome = plan_task(TASKS / "tblock.yaml", seed=0, out=out)
+    assert outcome.result.solved
+    replay = simulate_file(out)
+    assert replay.support == "table"
+    assert math.isfinite(replay.position_error) and math.isfinite(replay.angle_error_deg)
+    assert replay.pos_tol == pytest.approx(0.02) and replay.angle_tol_deg == pytest.approx(10)
+    assert 0 <= replay.worst_waypoint < len(outcome.plan.waypoints)
