@@ -290,7 +290,11 @@ class _Replay:
                 # a heavy robot: contact impulses move the object, not the driven joints
                 joint.armature = _ARMATURE
         spec.option.timestep = ph.timestep
-        spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+        # elliptic cones give the table's isotropic friction (a pyramid's four edges turned an
+        # off-centre push 2-5 times too fast); on a pivot, elliptic cones with the no-slip
+        # pass blew up under squeezing fingertips where pyramidal ones did not
+        cone = "ELLIPTIC" if self.support == "table" else "PYRAMIDAL"
+        spec.option.cone = getattr(mujoco.mjtCone, f"mjCONE_{cone}")
         # MuJoCo's soft friction creeps at low slip speeds (a quasi-static push would
         # depend on its speed); the no-slip pass makes sticking and sliding Coulomb's
         spec.option.noslip_iterations = _NOSLIP
