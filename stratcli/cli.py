@@ -91,7 +91,7 @@ def plan(
     t.add_row("nodes", str(st.nodes) + (f" (after {st.restarts} restarts)" if st.restarts else ""))
     t.add_row("path length", f"{st.path_length:.3f}")
     t.add_row("waypoints", str(len(p.waypoints)))
-    kinds = ", ".join(f"{k} {v}" for k, v in st.faults.items())
+    kinds = ", ".join(f"{_FAULT_WORDS.get(k, k)} {v}" for k, v in st.faults.items())
     t.add_row(
         "rejected projections", f"{st.rejected_projections}" + (f" ({kinds})" if kinds else "")
     )
@@ -654,6 +654,17 @@ def view(
         view_plan(plan_file, duration=duration, loop=loop)
     except StratError as exc:
         _fail(exc)
+
+
+# a rejected projection's reason in words (the records keep the short keys; docs/planner.md)
+_FAULT_WORDS = {
+    "licq": "dependent constraint rows",
+    "diverged": "did not converge",
+    "nan": "not a number",
+    "apart": "met a pair that must stay apart",
+    "penetration": "sank into a body",
+    "pin gap": "sticking points pulled apart",
+}
 
 
 def _makes_breaks(makes: object, breaks: object) -> str:

@@ -146,19 +146,20 @@ def test_top_level_help_lists_every_command(strat: Invoke) -> None:
     result = strat("--help")
     assert result.exit_code == 0, raw(result)
     text = flat(result)
-    for command in ("plan", "check", "tasks", "inspect", "bench", "report", "walk", "render",
-                    "view"):  # fmt: skip
+    for command in ("plan", "check", "simulate", "tasks", "inspect", "bench", "report", "walk",
+                    "render", "view"):  # fmt: skip
         assert command in text
 
 
 HELP = {
     "plan": ["task", "--seed", "--out", "--time-limit"],
     "check": ["PLAN"],
+    "simulate": ["PLAN", "--json", "--support-friction-scale", "--contact-friction-scale"],
     "tasks": ["folder"],
     "inspect": ["model", "franka_emika_panda/panda"],
     "bench": [
         "TASKS", "--trials", "--workers", "--time-limit", "--seed-base", "--out", "--resume",
-        "--backend", "--address", "stratcli[ray]",
+        "--backend", "--address", "stratcli[ray]", "--no-simulate", "--perturb",
     ],
     "render": [
         "PLAN", "--storyboard", "--video", "--frames", "--fps", "--duration", "--width",
@@ -794,3 +795,27 @@ def test_check_needs_the_task_file_for_the_start(
     result = strat("check", plan)
     assert result.exit_code == 1, raw(result)
     assert "start: the plan's task file" in flat(result) and "nowhere" in flat(result)
+
+
+def test_simulate_reports_a_plan_that_does_not_execute(strat: Invoke, tmp_path: Path) -> None:
+    """planar_push's plan of seed 0 does not execute in physics (the planner's conditions
+    are kinematic): exit 1, with the errors against the goal; --json prints one object."""
+    out = tmp_path / "p.json"
+    assert strat("plan", TASKS / "planar_push.yaml", "--out", out).exit_code == 0
+    result = strat("simulate", out)
+    no_traceback(result)
+    assert result.exit_code == 1, raw(result)
+    text = flat(result)
+    assert text.startswith(f"does not execute {out} in physics")
+    assert "final position error" in text and "(tol 20 mm)" in text
+    as_json = strat("simulate", out, "--json", "--support-friction-scale", "0.5")
+    data = json.loads(as_json.stdout)
+    assert data["executes"] is False and data["physics"]["support_friction"] == 0.15
+
+
+def test_simulate_refuses_a_plan_with_no_object(strat: Invoke, solved_plan: Path) -> None:
+    user_error(strat("simulate", solved_plan), "no passive joints")
+
+
+def test_simulate_refuses_a_bad_scale(strat: Invoke, solved_plan: Path) -> None:
+    user_error(strat("simulate", solved_plan, "--contact-friction-scale", "0"), "greater than 0")
