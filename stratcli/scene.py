@@ -868,8 +868,11 @@ def _resolve_goal(
                 zip(g.joints, (("slide",), ("slide",), ("hinge",)), strict=True)
             )
         ]
-        yaw = math.radians(g.yaw_deg)
-        for j, value, key in zip(ids, (g.x, g.y, yaw), ("x", "y", "yaw_deg"), strict=True):
+        # a position-only goal: any heading, the yaw tolerance the whole circle
+        yaw = 0.0 if g.yaw_deg is None else math.radians(g.yaw_deg)
+        yaw_tol = math.pi if g.yaw_tol_deg is None else math.radians(g.yaw_tol_deg)
+        targets = ((g.x, "x"), (g.y, "y")) + (() if g.yaw_deg is None else ((yaw, "yaw_deg"),))
+        for j, (value, key) in zip(ids, targets, strict=False):
             r.check_range(j, value, f"goal.se2.{key}")
         x_name, y_name, yaw_name = g.joints
         adr = tuple(int(model.jnt_qposadr[j]) for j in ids)
@@ -880,7 +883,7 @@ def _resolve_goal(
             g.y,
             yaw,
             g.pos_tol,
-            math.radians(g.yaw_tol_deg),
+            yaw_tol,
         )
 
     ball = None

@@ -217,14 +217,30 @@ class JointGoal(_Section):
 
 
 class SE2Goal(_Section):
-    """A planar pose target over three joints (x slide, y slide, yaw hinge)."""
+    """A planar pose target over three joints (x slide, y slide, yaw hinge); without
+    `yaw_deg` and `yaw_tol_deg` a position-only target (any heading)."""
 
     joints: tuple[Annotated[str, Field(min_length=1)], ...] = Field(min_length=3, max_length=3)
     x: float  # [m]
     y: float  # [m]
-    yaw_deg: float  # [deg]
+    yaw_deg: float | None = None  # [deg]
     pos_tol: float = Field(gt=0)  # [m]
-    yaw_tol_deg: float = Field(gt=0)  # [deg]
+    yaw_tol_deg: float | None = Field(None, gt=0)  # [deg]
+
+    @model_validator(mode="after")
+    def _both_or_neither(self) -> SE2Goal:
+        if (self.yaw_deg is None) != (self.yaw_tol_deg is None):
+            given, missing = (
+                ("yaw_deg", "yaw_tol_deg")
+                if self.yaw_tol_deg is None
+                else ("yaw_tol_deg", "yaw_deg")
+            )
+            raise _rule(
+                f"expected both yaw_deg and yaw_tol_deg, or neither for a position-only goal "
+                f"(any heading); found {given} without {missing}",
+                missing,
+            )
+        return self
 
 
 class BallGoal(_Section):

@@ -548,3 +548,21 @@ def test_a_growth_with_no_pose_left_to_push_from_extends_instead(
     monkeypatch.setattr(focused, "_extend", extend)
     focused.solve(max_nodes=30, time_limit=1.0)
     assert bool(extended) == stalled_extends
+
+
+def test_a_position_only_goal_is_planned_and_checked(tmp_path: Path) -> None:
+    """planar_push with no heading asked: solved, and the plan checks with any yaw."""
+    import yaml
+
+    from stratcli.check import check_plan
+    from stratcli.solve import plan_task
+
+    data = yaml.safe_load((TASKS / "planar_push.yaml").read_text())
+    del data["goal"]["se2"]["yaw_deg"], data["goal"]["se2"]["yaw_tol_deg"]
+    task = TASKS / "planar_push.yaml"
+    (tmp_path / "planar_push.xml").write_text((TASKS / "planar_push.xml").read_text())
+    (tmp_path / "pos.yaml").write_text(yaml.safe_dump(data))
+    outcome = plan_task(tmp_path / "pos.yaml", seed=0, out=tmp_path / "p.json", time_limit=60.0)
+    assert outcome.result.solved and task.is_file()
+    report = check_plan(tmp_path / "p.json")
+    assert report.ok and report.solved, report.violations

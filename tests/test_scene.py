@@ -840,3 +840,21 @@ def test_a_goal_its_tolerance_can_clear_is_accepted() -> None:
     data = example()
     data["goal"]["se2"].update(x=0.2, y=0.06 + 0.025 - 0.005, yaw_deg=0)
     build(data)
+
+
+def test_a_position_only_goal_takes_any_heading() -> None:
+    data = example()
+    del data["goal"]["se2"]["yaw_deg"], data["goal"]["se2"]["yaw_tol_deg"]
+    se2 = build(data).goal.se2
+    assert se2 is not None
+    assert se2[4] == 0.0 and se2[6] == pytest.approx(math.pi)  # any yaw is within pi of 0
+
+
+def test_a_yaw_without_its_tolerance_is_an_error_naming_the_key() -> None:
+    data = example()
+    del data["goal"]["se2"]["yaw_tol_deg"]
+    with pytest.raises(TaskError) as info:
+        build(data)
+    text = str(info.value)
+    assert "goal.se2.yaw_tol_deg: expected both yaw_deg and yaw_tol_deg" in text, text
+    assert "position-only" in text, text
