@@ -468,6 +468,7 @@ def report(
     and cube.
     """
     from stratcli.report import (
+        OURS_COLUMNS,
         build_table,
         cells,
         columns,
@@ -483,10 +484,18 @@ def report(
     except (StratError, OSError) as exc:
         _fail(exc)
         return
-    t = Table(*columns(rows))
-    for row in cells(rows):
-        t.add_row(*(escape(c) for c in row))
-    console.print(t)
+    # ours, then the paper's beside the task name: one table of 16 columns is unreadable
+    # in a terminal of 80
+    cols, body = columns(rows), cells(rows)
+    ours = Table(*cols[:OURS_COLUMNS])
+    for row in body:
+        ours.add_row(*(escape(c) for c in row[:OURS_COLUMNS]))
+    console.print(ours)
+    if len(cols) > OURS_COLUMNS:
+        paper = Table(cols[0], *cols[OURS_COLUMNS:], title="the paper's Table I beside ours")
+        for row in body:
+            paper.add_row(escape(row[0]), *(escape(c) for c in row[OURS_COLUMNS:]))
+        console.print(paper)
     ms = machines(rows)
     if len(ms) == 1:
         console.print(f"machine: {escape(ms[0])}", highlight=False)

@@ -288,12 +288,12 @@ def _cells(r: Row) -> list[str]:
     ]
 
 
-_OURS = 11  # COLUMNS[:11] are ours, the rest the paper's
+OURS_COLUMNS = 11  # COLUMNS[:11] are ours, the rest the paper's
 
 
 def columns(rows: Sequence[Row]) -> tuple[str, ...]:
     """The columns to show: the paper's only when some row's task is one of the paper's."""
-    return COLUMNS if any(r.paper is not None for r in rows) else COLUMNS[:_OURS]
+    return COLUMNS if any(r.paper is not None for r in rows) else COLUMNS[:OURS_COLUMNS]
 
 
 def cells(rows: Sequence[Row]) -> list[list[str]]:
@@ -470,7 +470,7 @@ def table_tex(rows: Sequence[Row], results_dir: str | os.PathLike[str]) -> str:
         "slowest", "mean (solved)", "make/break", "executes",
         "solved", "median", "quickest", "make/break", "ratio",
     ][: len(columns(rows))]  # fmt: skip
-    paper = len(head) > _OURS
+    paper = len(head) > OURS_COLUMNS
     lines = [f"% {note}" for note in notes]
     lines += [
         r"\begin{table}[t]",
