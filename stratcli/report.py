@@ -778,7 +778,14 @@ def plot_times(row: Row, out_png: str | os.PathLike[str], *, svg: bool = False) 
         ax.axvline(row.median_time_s, color="0.4", ls=":", lw=1, label="median (ours)")
     if row.paper is not None:
         ax.axvline(row.paper.median_time_s, color="C2", ls="--", lw=1, label="median (paper)")
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
     ax.set_xscale("log")
+    # plain numbers at 1-2-5 steps and no minor labels: matplotlib's own log labels
+    # ("3x10^0 4x10^0") overlap
+    ax.xaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_ylim(0, 1.02)
     ax.set_xlabel("planning time [s]")
     ax.set_ylabel("fraction of timed trials")
