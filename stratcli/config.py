@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import BaseModel, ConfigDict, Field
 
 __all__ = ["PlannerConfig"]
@@ -100,6 +102,13 @@ class PlannerConfig(BaseModel):
         " after growths that moved nothing) extends the tree toward its target as a uniform"
         " extension does; false: the growth is skipped, and only the uniform extensions"
         " (1 - object_focus) end such a stall",
+    )
+    mechanics: Literal["kinematic", "quasistatic"] = Field(
+        "kinematic",
+        description="what lets the object move: kinematic, the paper's contact cone alone;"
+        " quasistatic, also the quasi-static pushing condition, the object's twist in the"
+        " motion cone of its held contacts (friction `physics.contact_friction`, an"
+        " ellipsoidal limit surface of its underside; planar objects only)",
     )
     breaks: bool = Field(
         True,

@@ -18,7 +18,7 @@ import numpy as np
 
 from stratcli.config import PlannerConfig
 from stratcli.errors import ModelError, TaskError
-from stratcli.task import ModelSource, Pair, Task, load_task
+from stratcli.task import ModelSource, Pair, Physics, Task, load_task
 
 __all__ = [
     "BodyInfo",
@@ -102,6 +102,7 @@ class Scene:
     goal: GoalSpec
     planner: PlannerConfig
     seed: int = 0
+    physics: Physics = field(default_factory=lambda: Physics.model_validate({}))
     assets: dict[str, bytes] = field(default_factory=dict)  # files the xml refers to, by name
 
 
@@ -1065,6 +1066,7 @@ def build_scene(task: Task, task_path: str | os.PathLike[str]) -> Scene:
         goal=goal,
         planner=task.planner,
         seed=task.seed,
+        physics=task.physics,
         assets=assets,
     )
 

@@ -14,9 +14,11 @@ import mujoco
 import numpy as np
 
 from stratcli.distance import Geometry
+from stratcli.errors import PlanningError
 from stratcli.faces import BoxFaces, box_faces, face_mask
 from stratcli.goal import Goal
 from stratcli.linalg import solve3, solve_psd
+from stratcli.mechanics import LimitSurface, admits, motion_cone, nearest_admitted
 from stratcli.projection import Projection, Projector
 from stratcli.scene import Scene
 from stratcli.stratum import Anchor, State, pin_rows, stack_rows, tangent_projector
@@ -27,6 +29,8 @@ _BOX = int(mujoco.mjtGeom.mjGEOM_BOX)
 _PUSH_DIRS = 8  # fixed directions a push may turn toward (see _push_direction)
 # a face plane counts for keep_face where the object's motions reach this much of its normal
 _PUSH_NORMAL = 0.15
+_SUPPORT_GRID = 4  # support points along each side of a box's underside (limit surface)
+_MECH_TOL = 0.05  # a twist within this of its size of the motion cone is admitted
 
 __all__ = ["Segment", "Waypoint", "StratifiedSpace"]
 
@@ -265,6 +269,8 @@ class StratifiedSpace:
                 self._moves_body[i] = self._body_dofs[self._robot_side(i)[0]]
         self._reach = self._reach_clouds()
         self.proj.levers = self._levers()
+        # the quasi-static pushing condition (`mechanics: quasistatic`), or None
+        self._mech = self._quasistatic() if cfg.mechanics == "quasistatic" else None
 
     def _robot_side(self, pair: int) -> tuple[int, list[int]]:
         """The body and geoms of a pair's side that is not the object (of a pair with an
@@ -1619,6 +1625,11 @@ class StratifiedSpace:
         for _ in range(3):
             chain.append(steered(chain[-1]))
             chain.append(slid(chain[-1]))
+        if self._mech is not None:
+            # the twist the contacts can produce nearest the asked one, and it slid
+            admitted = self._mech_nearest(cone, want)
+            if admitted is not None:
+                chain += [admitted, slid(admitted)]
         consider(chain)
         if best is None or best_cos < 0.9:
             # turn toward fixed directions around the asked motion, steered as well
@@ -1692,7 +1703,103 @@ class StratifiedSpace:
             vn = np.sqrt(np.einsum("ij,ij->i", V, V))
             vc = np.sqrt(np.einsum("ij,ij->i", Vc, Vc))
             ok &= (vn >= 0.1 * vc) & (vn >= 1e-9) & (V @ n_in >= (cosa + margin) * vn)
+        if self._mech is not None and ok.any():
+            idx = np.flatnonzero(ok & moving)
+            ok[idx] = self._mech_admits(cone, C[idx])
         return ok | ~moving
+
+    # ------------------------------------------------------------------ mechanics
+    def _quasistatic(self) -> tuple[LimitSurface, float, np.ndarray, int]:
+        """The limit surface of a planar object's underside (equal pressure on a grid of
+        points under each of its boxes that reaches down to its lowest point), the
+        contacts' friction, the object columns of its x, y and yaw, and its body.
+
+        Raises:
+            PlanningError: the object is not planar (slides along x and y, a hinge about z).
+        """
+        m, geo = self.model, self.geo
+        want: dict[tuple[float, ...], str] = {
+            (1.0, 0.0, 0.0): "x",
+            (0.0, 1.0, 0.0): "y",
+            (0.0, 0.0, 1.0): "yaw",
+        }
+        cols: dict[str, int] = {}
+        bodies = set()
+        for j in range(m.njnt):
+            dof = int(m.jnt_dofadr[j])
+            if dof not in set(self.object_cols.tolist()):
+                continue
+            kind = "yaw" if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE) else "xy"
+            axis = tuple(float(a) for a in np.round(m.jnt_axis[j], 9))
+            name = want.get(axis)
+            if name is None or (kind == "yaw") != (name == "yaw"):
+                break
+            cols[name] = int(np.flatnonzero(self.object_cols == dof)[0])
+            bodies.add(int(m.jnt_bodyid[j]))
+        if sorted(cols) != ["x", "y", "yaw"] or len(bodies) != 1 or len(self.object_cols) != 3:
+            raise PlanningError(
+                f"{self.scene.task_path}: planner.mechanics: quasistatic models a planar "
+                "object (passive slides along x and y and a hinge about z on one body); "
+                "this task's passive joints are not that, so use mechanics: kinematic"
+            )
+        body = bodies.pop()
+        geo.set_qpos(self.start_q)
+        d = geo.data
+        R, x = d.xmat[body].reshape(3, 3), d.xpos[body]
+        geoms = [g for g in range(m.ngeom) if int(m.geom_bodyid[g]) == body]
+        low = min(float(d.geom_xpos[g, 2]) - float(np.abs(d.geom_xmat[g].reshape(3, 3)[2])
+                  @ m.geom_size[g]) for g in geoms)  # fmt: skip
+        points = []
+        for g in geoms:
+            Rg = d.geom_xmat[g].reshape(3, 3)
+            hx, hy, hz = m.geom_size[g]
+            if int(m.geom_type[g]) != _BOX or d.geom_xpos[g, 2] - hz > low + 1e-6:
+                continue
+            for u in np.linspace(-hx, hx, _SUPPORT_GRID):
+                for v in np.linspace(-hy, hy, _SUPPORT_GRID):
+                    points.append((R.T @ (d.geom_xpos[g] + Rg @ np.array([u, v, 0.0]) - x))[:2])
+        if not points:  # no box reaches the table: its footprint's centre
+            points = [(R.T @ (d.geom_xpos[g] - x))[:2] for g in geoms]
+        order = np.array([cols["x"], cols["y"], cols["yaw"]], dtype=np.intp)
+        ls = LimitSurface.of_support(np.array(points))
+        return ls, float(self.scene.physics.contact_friction), order, body
+
+    def _motion_cone(self, cone: list[ConeRow]) -> np.ndarray:
+        """Generators (k, 3) of the object twists (vx, vy, omega) its held contacts can
+        produce quasi-statically, at the geometry's current state."""
+        assert self._mech is not None
+        ls, mu, _order, body = self._mech
+        pts, nrm = [], []
+        for _i, _J, n_in, _cosa, _Jc, _body, p_o in cone:
+            n2 = n_in[:2]
+            size = _norm(n2)
+            if size < 0.5:  # mostly vertical: no push in the plane
+                continue
+            pts.append(p_o[:2])
+            nrm.append(n2 / size)
+        if not pts:
+            return np.zeros((0, 3))
+        Rb = self.geo.data.xmat[body].reshape(3, 3)
+        yaw = math.atan2(float(Rb[1, 0]), float(Rb[0, 0]))
+        return motion_cone(np.array(pts), np.array(nrm), mu, ls, self.geo.data.xpos[body][:2], yaw)
+
+    def _mech_admits(self, cone: list[ConeRow], C: np.ndarray) -> np.ndarray:
+        """(m,) bool: which object motions C (m, len(object_cols)) the motion cone admits."""
+        assert self._mech is not None
+        ls, _mu, order, _body = self._mech
+        gens = self._motion_cone(cone)
+        return np.array([admits(gens, c[order], ls.radius, _MECH_TOL) for c in C], dtype=bool)
+
+    def _mech_nearest(self, cone: list[ConeRow], want: np.ndarray) -> np.ndarray | None:
+        """The object motion (over object_cols) the motion cone admits nearest `want`."""
+        assert self._mech is not None
+        ls, _mu, order, _body = self._mech
+        twist = nearest_admitted(self._motion_cone(cone), want[order], ls.radius)
+        if twist is None:
+            return None
+        out = np.zeros_like(want)
+        out[order] = twist
+        return out
 
     def _cone_ok(self, cone: list[ConeRow], step: np.ndarray, margin: float = 0.02) -> bool:
         """Push, never pull, and never turn the object about the contact point; `margin`
@@ -1713,6 +1820,8 @@ class StratifiedSpace:
             # re-checked on the finite motion
             if float(v @ n_in) < (cosa + margin) * vn:
                 return False
+        if self._mech is not None:
+            return bool(self._mech_admits(cone, step[self.object_cols][None, :])[0])
         return True
 
 

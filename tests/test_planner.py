@@ -566,3 +566,40 @@ def test_a_position_only_goal_is_planned_and_checked(tmp_path: Path) -> None:
     assert outcome.result.solved and task.is_file()
     report = check_plan(tmp_path / "p.json")
     assert report.ok and report.solved, report.violations
+
+
+def test_quasistatic_mechanics_plans_planar_push_and_its_plan_checks(tmp_path: Path) -> None:
+    """`planner.mechanics: quasistatic`: the object moves only along twists its held
+    contacts can produce (the motion cone); the plan still meets the paper's conditions."""
+    from stratcli.check import check_plan
+    from stratcli.solve import plan_task
+
+    task = TASKS / "ablation" / "planar_push_quasistatic.yaml"
+    out = tmp_path / "p.json"
+    outcome = plan_task(task, seed=0, out=out, time_limit=60.0)
+    assert outcome.result.solved
+    assert check_plan(out).ok
+
+
+def test_quasistatic_mechanics_refuses_an_object_that_is_not_planar(tmp_path: Path) -> None:
+    """The limit surface is planar: an object on a ball joint is refused, naming the key."""
+    import yaml
+
+    from stratcli.errors import PlanningError
+    from stratcli.scene import load_scene
+    from stratcli.space import StratifiedSpace
+
+    data = Path(__file__).resolve().parent / "data" / "ball_turn.xml"
+    (tmp_path / "ball.xml").write_text(data.read_text())
+    task = {
+        "name": "finger_ball",
+        "model": {"mjcf": "ball.xml"},
+        "passive": ["globe_ball"],
+        "pairs": [{"name": "touch", "body1": "finger", "body2": "globe", "support": True}],
+        "start": {"qpos": {"finger_z": -0.1}},
+        "goal": {"active": ["touch"]},
+        "planner": {"mechanics": "quasistatic"},
+    }
+    (tmp_path / "ball.yaml").write_text(yaml.safe_dump(task))
+    with pytest.raises(PlanningError, match="planner.mechanics: quasistatic models a planar"):
+        StratifiedSpace(load_scene(tmp_path / "ball.yaml"))
