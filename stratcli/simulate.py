@@ -206,6 +206,7 @@ class _Replay:
                 "or one on a pivot (hinges or a ball joint); this object's joints are neither"
             )
         self.object_geoms = [g for g in range(m0.ngeom) if int(m0.geom_bodyid[g]) == self.body]
+        self.robot_geoms = [g for g in range(m0.ngeom) if int(m0.geom_bodyid[g]) != self.body]
         self._place0(np.array(plan.waypoints[0].qpos))
         self.m, self.names = self._build(model_path)
         self.d = mujoco.MjData(self.m)
@@ -391,8 +392,7 @@ class _Replay:
         """How long the robot takes from q0 to q1: its fastest-moving geom centre at the
         physics' speed, slow while it touches the object (a quasi-static push), fast
         where it does not (at least one step)."""
-        m0, d0 = self.m0, self.d0
-        robot_geoms = [g for g in range(m0.ngeom) if int(m0.geom_bodyid[g]) != self.body]
+        d0, robot_geoms = self.d0, self.robot_geoms
         self._place0(q0)
         a = d0.geom_xpos[robot_geoms].copy()
         self._place0(q1)
