@@ -17,6 +17,7 @@ import numpy as np
 
 from stratcli.errors import PlanError, StratError
 from stratcli.plan import PairRecord, Plan, load_plan, plan_model_path
+from stratcli.support import INSET, lowest_point, underside_points
 from stratcli.task import Physics, load_task
 
 __all__ = ["Replay", "physics_of", "simulate_plan", "simulate_file"]
@@ -29,8 +30,7 @@ _QPOS_SIZE = {_SLIDE: 1, _HINGE: 1, _BALL: 4, _FREE: 7}
 _DOF_SIZE = {_SLIDE: 1, _HINGE: 1, _BALL: 3, _FREE: 6}
 _SOLREF = (0.004, 1.0)  # stiff contacts: a time constant of four steps, critically damped
 _GRAVITY = 9.81  # [m/s^2]
-_FOOT = 0.001  # radius of the spheres the object rests on [m]
-_GRID = 4  # feet along each side of a box's underside
+_FOOT = INSET  # radius of the spheres the object rests on [m]: inside the box's edges
 _NOSLIP = 20  # no-slip iterations per step
 _ARMATURE = 100.0  # of every robot joint [kg m^2 or kg]: it is driven, not pushed back
 
@@ -160,19 +160,6 @@ def _quat_angle_deg(a: np.ndarray, b: np.ndarray) -> float:
     return math.degrees(2.0 * math.acos(c))
 
 
-def _lowest_point(m: mujoco.MjModel, d: mujoco.MjData, geoms: list[int]) -> float:
-    """The lowest world z of `geoms` at the placed state (boxes exactly, else by sphere)."""
-    low = math.inf
-    for g in geoms:
-        R = d.geom_xmat[g].reshape(3, 3)
-        if int(m.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_BOX):
-            extent = float(np.abs(R[2]) @ m.geom_size[g])
-        else:
-            extent = float(m.geom_rbound[g])
-        low = min(low, float(d.geom_xpos[g, 2]) - extent)
-    return low
-
-
 class _Replay:
     """Builds the dynamic model once and runs the plan through it."""
 
@@ -257,7 +244,7 @@ class _Replay:
                 spec.delete(spec.joint(m0.joint(j).name))
             body.add_freejoint(name="strat_object")
             spec.option.gravity = [0.0, 0.0, -_GRAVITY]
-            low = _lowest_point(m0, self.d0, self.object_geoms)
+            low = lowest_point(m0, self.d0, self.object_geoms)
             support_geom = "strat_support"
             spec.worldbody.add_geom(
                 name=support_geom,
@@ -330,30 +317,15 @@ class _Replay:
         return model, names
 
     def _feet(self, low: float) -> list[np.ndarray]:
-        """Where the object rests on the table, in its body frame: a grid of points over
-        the underside of each box of it that reaches down to the table (others: their
-        lowest point), each a small sphere whose bottom is at the table. A box resting on
-        a plane in MuJoCo touches it at whichever corners sink deepest and rocks between
-        them; a grid bears the weight evenly, a uniform pressure like the limit surface's."""
-        m0, d0 = self.m0, self.d0
-        R = d0.xmat[self.body].reshape(3, 3)
-        x = d0.xpos[self.body]
-        feet: list[np.ndarray] = []
-        for g in self.object_geoms:
-            Rg = d0.geom_xmat[g].reshape(3, 3)
-            c = d0.geom_xpos[g]
-            if int(m0.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_BOX) and abs(Rg[2, 2]) > 0.999:
-                hx, hy, hz = m0.geom_size[g]
-                if c[2] - hz > low + 1e-6:
-                    continue  # a box above the table: it bears nothing
-                us = np.linspace(-1.0, 1.0, _GRID) * (hx - _FOOT)
-                vs = np.linspace(-1.0, 1.0, _GRID) * (hy - _FOOT)
-                points = [c + Rg @ np.array([u, v, 0.0]) for u in us for v in vs]
-                points = [p + np.array([0.0, 0.0, low + _FOOT - p[2]]) for p in points]
-            else:
-                points = [np.array([c[0], c[1], low + _FOOT])]
-            feet += [R.T @ (p - x) for p in points]
-        return feet
+        """Where the object rests on the table, in its body frame: the points of its
+        underside (`support.underside_points`), each a small sphere whose bottom is at the
+        table. A box resting on a plane in MuJoCo touches it at whichever corners sink
+        deepest and rocks between them; a grid bears the weight evenly, the uniform
+        pressure the planner's limit surface assumes."""
+        d0 = self.d0
+        R, x = d0.xmat[self.body].reshape(3, 3), d0.xpos[self.body]
+        points = underside_points(self.m0, d0, self.object_geoms, low)
+        return [R.T @ (p + np.array([0.0, 0.0, _FOOT]) - x) for p in points]
 
     def _pair_geoms(self, rec: PairRecord) -> tuple[list[int], list[int]]:
         def ids(names: list[str], gids: list[int]) -> list[int]:

@@ -22,6 +22,7 @@ from stratcli.mechanics import LimitSurface, admits, motion_cone, nearest_admitt
 from stratcli.projection import Projection, Projector
 from stratcli.scene import Scene
 from stratcli.stratum import Anchor, State, pin_rows, stack_rows, tangent_projector
+from stratcli.support import lowest_point, underside_points
 
 _APART_TOLS = 10.0  # an apart pair is queried within this many contact tolerances
 _LIFT_STEPS = 4.0  # a sticking contact's first step off its point, in steps
@@ -29,7 +30,6 @@ _BOX = int(mujoco.mjtGeom.mjGEOM_BOX)
 _PUSH_DIRS = 8  # fixed directions a push may turn toward (see _push_direction)
 # a face plane counts for keep_face where the object's motions reach this much of its normal
 _PUSH_NORMAL = 0.15
-_SUPPORT_GRID = 4  # support points along each side of a box's underside (limit surface)
 _MECH_TOL = 0.05  # a twist within this of its size of the motion cone is admitted
 
 __all__ = ["Segment", "Waypoint", "StratifiedSpace"]
@@ -1710,9 +1710,9 @@ class StratifiedSpace:
 
     # ------------------------------------------------------------------ mechanics
     def _quasistatic(self) -> tuple[LimitSurface, float, np.ndarray, int]:
-        """The limit surface of a planar object's underside (equal pressure on a grid of
-        points under each of its boxes that reaches down to its lowest point), the
-        contacts' friction, the object columns of its x, y and yaw, and its body.
+        """The limit surface of a planar object's underside (equal pressure on the points
+        `support.underside_points` gives, the replay's own), the contacts' friction, the
+        object columns of its x, y and yaw, and its body.
 
         Raises:
             PlanningError: the object is not planar (slides along x and y, a hinge about z).
@@ -1747,19 +1747,8 @@ class StratifiedSpace:
         d = geo.data
         R, x = d.xmat[body].reshape(3, 3), d.xpos[body]
         geoms = [g for g in range(m.ngeom) if int(m.geom_bodyid[g]) == body]
-        low = min(float(d.geom_xpos[g, 2]) - float(np.abs(d.geom_xmat[g].reshape(3, 3)[2])
-                  @ m.geom_size[g]) for g in geoms)  # fmt: skip
-        points = []
-        for g in geoms:
-            Rg = d.geom_xmat[g].reshape(3, 3)
-            hx, hy, hz = m.geom_size[g]
-            if int(m.geom_type[g]) != _BOX or d.geom_xpos[g, 2] - hz > low + 1e-6:
-                continue
-            for u in np.linspace(-hx, hx, _SUPPORT_GRID):
-                for v in np.linspace(-hy, hy, _SUPPORT_GRID):
-                    points.append((R.T @ (d.geom_xpos[g] + Rg @ np.array([u, v, 0.0]) - x))[:2])
-        if not points:  # no box reaches the table: its footprint's centre
-            points = [(R.T @ (d.geom_xpos[g] - x))[:2] for g in geoms]
+        under = underside_points(m, d, geoms, lowest_point(m, d, geoms))
+        points = [(R.T @ (p - x))[:2] for p in under]
         order = np.array([cols["x"], cols["y"], cols["yaw"]], dtype=np.intp)
         ls = LimitSurface.of_support(np.array(points))
         return ls, float(self.scene.physics.contact_friction), order, body

@@ -14,7 +14,8 @@ from test_check import make_plan, record, wp
 
 from stratcli.errors import StratError
 from stratcli.plan import GoalRecord, SE2GoalRecord, save_plan
-from stratcli.simulate import _FOOT, _GRID, Replay, simulate_file, simulate_plan
+from stratcli.simulate import Replay, simulate_file, simulate_plan
+from stratcli.support import GRID, INSET
 from stratcli.task import Physics
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
@@ -85,8 +86,8 @@ def quasi_static_turn(offset: float) -> float:
     frictional power over its support (Peshkin and Sanderson's minimum-power principle),
     the support being the replay's grid of equally loaded points under the block."""
     a, b = HALF
-    us = np.linspace(-1.0, 1.0, _GRID) * (a - _FOOT)
-    vs = np.linspace(-1.0, 1.0, _GRID) * (b - _FOOT)
+    us = np.linspace(-1.0, 1.0, GRID) * (a - INSET)
+    vs = np.linspace(-1.0, 1.0, GRID) * (b - INSET)
     points = [(u, v) for u in us for v in vs]
 
     def power(w: float) -> float:
