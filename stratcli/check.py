@@ -467,11 +467,18 @@ class _Checker:
             b = int(m.body_parentid[b])
         return out
 
-    def _pair_levers(self, pair: _Pair) -> np.ndarray:
+    def _pair_levers(self, pair: _Pair, geom_levers: dict[int, np.ndarray]) -> np.ndarray:
         """(nv,): a bound on how fast each tangent dof can change the pair's gap; a dof that
-        moves both sides moves them rigidly together and changes nothing."""
-        side1 = np.max([self._geom_levers(a) for a in {a for a, _ in pair.geoms}], axis=0)
-        side2 = np.max([self._geom_levers(b) for b in {b for _, b in pair.geoms}], axis=0)
+        moves both sides moves them rigidly together and changes nothing. `geom_levers`
+        holds each geom's `_geom_levers`, filled as they are first needed."""
+
+        def levers(g: int) -> np.ndarray:
+            if g not in geom_levers:
+                geom_levers[g] = self._geom_levers(g)
+            return geom_levers[g]
+
+        side1 = np.max([levers(a) for a in {a for a, _ in pair.geoms}], axis=0)
+        side2 = np.max([levers(b) for b in {b for _, b in pair.geoms}], axis=0)
         both = (side1 > 0) & (side2 > 0)
         return np.where(both, 0.0, side1 + side2)
 
@@ -910,7 +917,8 @@ class _Checker:
             self.bad(f"solved is {plan.solved} but status is '{plan.status}'")
         if plan.solved and not plan.waypoints:
             self.bad("the plan is solved but has no waypoints")
-        self.levers = [self._pair_levers(pair) for pair in self.pairs]
+        geom_levers: dict[int, np.ndarray] = {}
+        self.levers = [self._pair_levers(pair, geom_levers) for pair in self.pairs]
 
         checked_waypoints = 0
         makes = breaks = 0

@@ -989,15 +989,15 @@ def _check_goal_clear(
     for p in pairs:
         if p.contact:
             continue
-        sides = {kind(p.geom_ids1), kind(p.geom_ids2)}
-        if sides != {"object", "fixed"}:
+        kind1, kind2 = kind(p.geom_ids1), kind(p.geom_ids2)
+        if {kind1, kind2} != {"object", "fixed"}:
             continue
         gap = min(
             mujoco.mj_geomDistance(model, data, a, b, 1.0, None)
             for a in p.geom_ids1
             for b in p.geom_ids2
         )
-        obj = p.geom_ids1 if kind(p.geom_ids1) == "object" else p.geom_ids2
+        obj = p.geom_ids1 if kind1 == "object" else p.geom_ids2
         slack = _goal_slack(model, goal, obj)
         if gap < -slack:
             raise _fail(

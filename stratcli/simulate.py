@@ -195,7 +195,7 @@ class _Replay:
         self.object_geoms = [g for g in range(m0.ngeom) if int(m0.geom_bodyid[g]) == self.body]
         self.robot_geoms = [g for g in range(m0.ngeom) if int(m0.geom_bodyid[g]) != self.body]
         self._place0(np.array(plan.waypoints[0].qpos))
-        self.m, self.names = self._build(model_path)
+        self.m = self._build(model_path)
         self.d = mujoco.MjData(self.m)
         # robot joints: every joint of the plan's model but the object's, by name
         self.robot: list[tuple[int, int, int, int, int]] = []  # qpos0, qpos, dof0, dof, size
@@ -226,7 +226,7 @@ class _Replay:
         self._place0(qpos)
         return self.d0.xpos[self.body].copy(), self.d0.xquat[self.body].copy()
 
-    def _build(self, model_path: Path) -> tuple[mujoco.MjModel, list[str]]:
+    def _build(self, model_path: Path) -> mujoco.MjModel:
         m0, ph = self.m0, self.physics
         spec = mujoco.MjSpec.from_file(str(model_path))
         names = []
@@ -313,8 +313,7 @@ class _Replay:
         if support_geom is not None:
             for k in range(len(feet)):
                 pair(support_geom, f"strat_foot_{k}", ph.support_friction)
-        model = spec.compile()
-        return model, names
+        return spec.compile()
 
     def _feet(self, low: float) -> list[np.ndarray]:
         """Where the object rests on the table, in its body frame: the points of its

@@ -1727,7 +1727,7 @@ class StratifiedSpace:
         bodies = set()
         for j in range(m.njnt):
             dof = int(m.jnt_dofadr[j])
-            if dof not in set(self.object_cols.tolist()):
+            if not self._is_object_col[dof]:
                 continue
             kind = "yaw" if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE) else "xy"
             axis = tuple(float(a) for a in np.round(m.jnt_axis[j], 9))
