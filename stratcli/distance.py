@@ -1,6 +1,7 @@
 """Signed distances phi_i(q) of body pairs and their gradients, from MuJoCo.
 
-This is the only planning module that calls MuJoCo. One `Geometry` owns one `MjData`;
+With `kinematics` (a model's frames at one configuration, for what the space precomputes
+from the model) it is the planner's way into MuJoCo. One `Geometry` owns one `MjData`;
 `set_qpos` does the two calls distances and Jacobians need (`mj_kinematics` places the
 geoms for `mj_geomDistance`, `mj_comPos` fills `cdof` for `mj_jac`), and nothing else of
 `mj_forward`.
@@ -16,11 +17,25 @@ import numpy as np
 
 from stratcli.scene import PairSpec
 
-__all__ = ["Geometry"]
+__all__ = ["Geometry", "kinematics", "JOINT_HINGE", "JOINT_SLIDE", "JOINT_BALL", "GEOM_BOX"]
 
 _PLANE = int(mujoco.mjtGeom.mjGEOM_PLANE)
 _HFIELD = int(mujoco.mjtGeom.mjGEOM_HFIELD)
 _BOX = int(mujoco.mjtGeom.mjGEOM_BOX)
+GEOM_BOX = _BOX
+JOINT_HINGE = int(mujoco.mjtJoint.mjJNT_HINGE)
+JOINT_SLIDE = int(mujoco.mjtJoint.mjJNT_SLIDE)
+JOINT_BALL = int(mujoco.mjtJoint.mjJNT_BALL)
+
+
+def kinematics(
+    model: mujoco.MjModel, qpos: np.ndarray, data: mujoco.MjData | None = None
+) -> mujoco.MjData:
+    """The model's frames at `qpos` (`mj_kinematics` on `data`, or on a data of its own)."""
+    d = mujoco.MjData(model) if data is None else data
+    d.qpos[:] = qpos
+    mujoco.mj_kinematics(model, d)
+    return d
 
 
 class Geometry:

@@ -10,12 +10,21 @@ slide across the seam between them.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
-__all__ = ["BoxFaces", "box_faces", "face_mask"]
+if TYPE_CHECKING:
+    from stratcli.projection import Projector
+    from stratcli.topology import Topology
+
+__all__ = ["BoxFaces", "box_faces", "face_mask", "KeptFaces"]
+
+# a face plane counts for keep_face where the object's motions reach this much of its normal
+_PUSH_NORMAL = 0.15
 
 
 @dataclass(frozen=True)
@@ -79,3 +88,103 @@ def face_mask(faces: BoxFaces, local: np.ndarray, tol: float) -> int:
             if abs(p[j, a] + h[j, a]) <= tol:
                 mask |= 1 << int(faces.plane[j, a, 1])
     return mask
+
+
+class KeptFaces:
+    """The faces each held `keep_face` contact has stayed on, along a move.
+
+    Args:
+        topo: the scene's topology.
+        proj: the space's projector (its geometry and gaps).
+        contact_tol: how far from a face a point may be and lie on it [m].
+    """
+
+    def __init__(self, topo: Topology, proj: Projector, contact_tol: float):
+        self.proj = proj
+        self.geo = proj.geo
+        self.start_q = topo.start_q
+        self.object_cols = topo.object_cols
+        self.object_side = topo.object_side
+        self.contact_tol = contact_tol
+        m = topo.model
+        # pairs whose held contact keeps one face of the object's boxes: each one's faces
+        # and the body they are on, and the planes it can push on
+        self.keep_face: dict[int, tuple[int, BoxFaces]] = {}
+        self.push_planes: dict[int, int] = {}
+        for i, p in enumerate(topo.pairs):
+            if p.keep_face and self.object_side[i]:
+                side = int(self.object_side[i])
+                body, geoms = (p.body2_id, p.geom_ids2) if side == 2 else (p.body1_id, p.geom_ids1)
+                faces = box_faces(m, list(geoms))
+                if faces is not None:
+                    self.keep_face[i] = (int(body), faces)
+                    self.push_planes[i] = self._pushable_planes(int(body), faces)
+
+    def at(self, q: np.ndarray, active: tuple[int, ...] | list[int]) -> tuple[tuple[int, int], ...]:
+        """The faces each keep_face pair of `active` lies on at q (evaluated there only
+        where some pair keeps its face); () where none does."""
+        if not self.keep_face:
+            return ()
+        self.proj.evaluate(q)
+        return self.kept((), active) or ()
+
+    def kept(
+        self, before: tuple[tuple[int, int], ...], active: tuple[int, ...] | list[int]
+    ) -> tuple[tuple[int, int], ...] | None:
+        """The faces each held keep_face pair of `active` has stayed on, at the geometry's
+        current configuration: the faces its object point lies on now, intersected with
+        those of `before` where it was held already. None when one has run out (the
+        contact has moved onto another face: that is a break and a make)."""
+        if not self.keep_face:
+            return ()
+        old = dict(before)
+        out: list[tuple[int, int]] = []
+        geo = self.geo
+        for i in active:
+            kept = self.keep_face.get(i)
+            if kept is None:
+                continue
+            body, faces = kept
+            p1, p2, _n = geo.witness(i)
+            on = face_mask(
+                faces, geo.to_local(body, p2 if self.object_side[i] == 2 else p1), self.contact_tol
+            )
+            # only the faces it can push on: a contact on the top of a planar block keeps
+            # the faces it had (none where it was made there) and may not carry the top
+            # from one side to another. With the top counted, the hand's contact (along
+            # the T's top edge nearly everywhere) passed over it from side to side. A
+            # point on no face at all runs out, as `strat check` (rule 10) has it
+            pushed = on & self.push_planes[i]
+            if on and not pushed:
+                if i in old:
+                    out.append((i, old[i]))
+                continue
+            on = pushed
+            if i in old:
+                on &= old[i]
+            if on == 0:
+                return None
+            out.append((i, on))
+        return tuple(out)
+
+    def _pushable_planes(self, body: int, faces: BoxFaces) -> int:
+        """Bit mask of the face planes of `body`'s boxes that a contact can push on: those
+        whose normal the object's coordinates can move the face's centre along, by at
+        least `_PUSH_NORMAL` of its length (at the start). The top and the bottom of a
+        planar block are not: a contact there neither pushes nor pulls (`Cones.data`)."""
+        geo = self.geo
+        geo.set_qpos(self.start_q)
+        R = geo.data.xmat[body].reshape(3, 3)
+        x = geo.data.xpos[body]
+        mask = 0
+        for j in range(len(faces.half)):
+            for a in range(3):
+                for k, sign in enumerate((1.0, -1.0)):
+                    n_body = sign * faces.rot[j][:, a]
+                    c_body = faces.centre[j] + faces.half[j, a] * n_body
+                    Jo = geo.point_jacobian(body, x + R @ c_body)[:, self.object_cols]
+                    n = R @ n_body
+                    n_eff = Jo @ np.linalg.lstsq(Jo, n, rcond=1e-9)[0]
+                    if math.sqrt(float(n_eff @ n_eff)) >= _PUSH_NORMAL:
+                        mask |= 1 << int(faces.plane[j, a, k])
+        return mask

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from stratcli.distance import Geometry
+from stratcli.tree import Anchor, State
 
 __all__ = [
     "Anchor",
@@ -17,37 +18,6 @@ __all__ = [
     "tangent_projector",
     "licq_rank",
 ]
-
-
-@dataclass(frozen=True)
-class Anchor:
-    """A sticking contact's recorded point: the same world point in both body frames [m]."""
-
-    pair: int
-    local1: np.ndarray  # (3,) in body1's frame
-    local2: np.ndarray  # (3,) in body2's frame
-
-
-@dataclass(frozen=True)
-class State:
-    """A point of the stratified space: configuration, active set and sticking anchors.
-
-    Two states with the same active set but different anchors lie on different leaves.
-    `faces` holds, for each held pair that keeps its face, the bit mask of the object's
-    face planes its contact has stayed on since it was made (`stratcli.faces`).
-    """
-
-    q: np.ndarray  # (nq,) a copy, never a view of MjData
-    active: tuple[int, ...]  # sorted pair indices
-    anchors: tuple[Anchor, ...] = field(default=())
-    faces: tuple[tuple[int, int], ...] = field(default=())  # (pair, plane mask)
-
-    def anchor_of(self, pair: int) -> Anchor | None:
-        """The anchor of a sticking pair held in this state, if any."""
-        for a in self.anchors:
-            if a.pair == pair:
-                return a
-        return None
 
 
 @dataclass

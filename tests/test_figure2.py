@@ -163,7 +163,7 @@ def pushing(push: StratifiedSpace) -> tuple[StratifiedSpace, State]:
 
 def cone_at(space: StratifiedSpace, state: State) -> list:
     space.proj.evaluate(state.q)
-    return space._cone_data(state.active)
+    return space.cones.data(state.active)
 
 
 def test_cone_data_at_the_face(pushing: tuple[StratifiedSpace, State]) -> None:
@@ -194,23 +194,23 @@ def _turn_about_contact(space: StratifiedSpace, st: State) -> np.ndarray:
 def test_cone_accepts_a_push_along_the_normal(pushing: tuple[StratifiedSpace, State]) -> None:
     space, st = pushing
     cone = cone_at(space, st)
-    assert space._cone_ok(cone, np.array([D, 0.0, D, 0.0, 0.0]))
+    assert space.cones.ok(cone, np.array([D, 0.0, D, 0.0, 0.0]))
     # and anything inside the 45 degree half-angle, rejected outside it
     # the planner keeps a margin inside the 45 degree cone (cos + 0.02, about 1.6 degrees)
     for deg, ok in ((0, True), (30, True), (43, True), (44, False), (46, False), (80, False)):
         a = np.radians(deg)
         for s in (1.0, -1.0):
             step = np.array([0.0, 0.0, D * np.cos(a), s * D * np.sin(a), 0.0])
-            assert space._cone_ok(cone, step) is ok, deg
+            assert space.cones.ok(cone, step) is ok, deg
     # the robot rearranging itself with the object still is always allowed
-    assert space._cone_ok(cone, np.array([0.0, D, 0.0, 0.0, 0.0]))
+    assert space.cones.ok(cone, np.array([0.0, D, 0.0, 0.0, 0.0]))
 
 
 def test_cone_rejects_a_pull(pushing: tuple[StratifiedSpace, State]) -> None:
     space, st = pushing
     cone = cone_at(space, st)
-    assert not space._cone_ok(cone, np.array([-D, 0.0, -D, 0.0, 0.0]))  # dragged toward -x
-    assert not space._cone_ok(cone, np.array([0.0, 0.0, -D, 0.0, 0.0]))
+    assert not space.cones.ok(cone, np.array([-D, 0.0, -D, 0.0, 0.0]))  # dragged toward -x
+    assert not space.cones.ok(cone, np.array([0.0, 0.0, -D, 0.0, 0.0]))
 
 
 def test_cone_rejects_a_turn_about_the_contact_point(
@@ -222,9 +222,9 @@ def test_cone_rejects_a_turn_about_the_contact_point(
     _, J, _, _, Jc, *_ = cone[0]
     assert np.linalg.norm(J @ step) < 1e-9  # the contact point stays
     assert np.linalg.norm(Jc @ step) > 1e-3  # while the block moves
-    assert not space._cone_ok(cone, step)
+    assert not space.cones.ok(cone, step)
     # a turn about the block's centre moves the contact point sideways: rejected too
-    assert not space._cone_ok(cone, np.array([0.0, 0.0, 0.0, 0.0, W]))
+    assert not space.cones.ok(cone, np.array([0.0, 0.0, 0.0, 0.0, W]))
 
 
 def test_the_cone_test_of_many_motions_at_once_agrees_with_one_at_a_time(
@@ -244,11 +244,11 @@ def test_the_cone_test_of_many_motions_at_once_agrees_with_one_at_a_time(
         np.zeros(space.nv),
     ]
     for margin in (0.02, 0.03):
-        batch = space._cones_admit(cone, np.array([x[ob] for x in steps]), margin=margin)
-        one = [space._cone_ok(cone, x, margin=margin) for x in steps]
+        batch = space.cones.admit(cone, np.array([x[ob] for x in steps]), margin=margin)
+        one = [space.cones.ok(cone, x, margin=margin) for x in steps]
         assert batch.tolist() == one
         assert 0 < sum(one) < len(one)  # both answers occur
-    assert space._cones_admit([], np.array([steps[0][ob], np.zeros(len(ob))]), 0.02).tolist() == [
+    assert space.cones.admit([], np.array([steps[0][ob], np.zeros(len(ob))]), 0.02).tolist() == [
         False,
         True,
     ]

@@ -82,7 +82,7 @@ def test_robot_pairs_exclude_the_block_against_the_obstacles(space: StratifiedSp
     for i, p in enumerate(space.pairs):
         fixed = p.body1 == "tblock" and p.body2.startswith("obstacle")
         assert space.robot_pair[i] != fixed, p.name
-    names = {space.model.geom(g).name for g in space._static_boxes}
+    names = {space.model.geom(g).name for g in space.topo.static_boxes}
     assert names == {"table", "obstacle_a", "obstacle_b"}
 
 
@@ -92,7 +92,7 @@ def test_face_points_push_never_pull(space: StratifiedSpace) -> None:
     rng = np.random.default_rng(3)
     geo = space.geo
     pair = next(i for i, p in enumerate(space.pairs) if p.name == "push_hand")
-    boxes = space._object_boxes(pair)
+    boxes = space.placement._object_boxes(pair)
     body = int(geo.body2[pair])
     space.proj.evaluate(space.start_q)
     cos45 = float(np.cos(np.radians(45.0)))
@@ -100,7 +100,7 @@ def test_face_points_push_never_pull(space: StratifiedSpace) -> None:
     for k in range(40):
         motion = np.zeros(space.nv)
         motion[space.object_cols] = rng.normal(size=3) if k % 2 else [0.0, 0.0, 1.0]
-        p = space._face_point(rng, boxes, body, motion, cos45, clearance=0.05)
+        p = space.placement._face_point(rng, boxes, body, motion, cos45, clearance=0.05)
         assert p is not None
         v = geo.point_jacobian(body, p) @ motion
         # the face the point lies on: the box whose surface it is just outside of
@@ -138,19 +138,19 @@ def test_push_direction_keeps_an_admissible_motion_and_steers_one_that_is_not(
         if pr is None:
             continue
         phi = space.proj.evaluate(pr.q)
-        cone = space._cone_data(pr.active)
+        cone = space.cones.data(pr.active)
         if not cone:
             continue
         cols = space.all_cols
-        d = space._push_direction(cone, motion[cols], cols, phi)
+        d = space.cones.push_direction(cone, motion[cols], cols, phi)
         if d is None:
             continue
         full = np.zeros(space.nv)
         full[cols] = d
-        assert space._cone_ok(cone, full)
+        assert space.cones.ok(cone, full)
         asked = np.zeros(space.nv)
         asked[cols] = motion[cols]
-        if space._cone_ok(cone, asked) and np.allclose(d, motion[cols]):
+        if space.cones.ok(cone, asked) and np.allclose(d, motion[cols]):
             kept += 1
         else:
             steered += 1
@@ -164,7 +164,7 @@ def _robot_point_on_object(
     lies at q, in the object body's frame."""
     geo = space.geo
     space.proj.evaluate(q0)
-    b_obj, _p_obj, b_rob, p_rob = space._contact_points(pair)
+    b_obj, _p_obj, b_rob, p_rob = space.topo.contact_points(pair)
     local = geo.to_local(b_rob, p_rob)
     space.proj.evaluate(q)
     return geo.to_local(b_obj, geo.to_world(b_rob, local))
@@ -484,7 +484,7 @@ def test_attached_bodies_join_the_hand_side(space: StratifiedSpace) -> None:
     # the fingers' geoms, placed in the hand's frame once, stay there at any arm pose
     fingers = [g for g in spec.geom_ids1 if m.body(int(m.geom_bodyid[g])).name != "hand"]
     hand = m.body("hand").id
-    local = space._in_frame(hand, fingers)
+    local = space.topo.in_frame(hand, fingers)
     rng = np.random.default_rng(0)
     geo = space.geo
     for _ in range(5):
@@ -526,10 +526,10 @@ def test_faces_kept_leave_out_the_top_but_not_a_point_on_no_face(
 ) -> None:
     """A held contact on the T's top alone keeps the side face it had; one whose point
     lies on no face at all runs out (None), as `strat check` rule 10 has it."""
-    import stratcli.space as space_module
+    import stratcli.faces as space_module
 
     hand = [p.name for p in space.pairs].index("push_hand")
-    push = space._push_planes[hand]
+    push = space.faces.push_planes[hand]
     top = next(b for b in range(32) if (1 << b) & ~push & ((1 << 10) - 1))
     side = next(b for b in range(32) if (1 << b) & push)
     space.proj.evaluate(space.start_q)
@@ -558,7 +558,7 @@ def test_a_settle_that_does_not_close_in_gives_up_at_its_fourth_evaluation(
     off[space.robot_cols] = 0.01
     q_off = space.geo.integrate(pr.q, off)
     assert abs(space.proj.evaluate(q_off)[pair] - space.offset) > 1e-4
-    settled = space._settle(q_off, pair, space.robot_cols)
+    settled = space.placement._settle(q_off, pair, space.robot_cols)
     assert settled is not None
     assert abs(space.proj.evaluate(settled)[pair] - space.offset) < 1e-5
     real = space.proj.evaluate
@@ -571,5 +571,5 @@ def test_a_settle_that_does_not_close_in_gives_up_at_its_fourth_evaluation(
         return phi
 
     monkeypatch.setattr(space.proj, "evaluate", stalled)
-    assert space._settle(pr.q, pair, space.robot_cols) is None
+    assert space.placement._settle(pr.q, pair, space.robot_cols) is None
     assert len(calls) == 4

@@ -1,0 +1,231 @@
+"""Making and breaking a contact: the moves between strata, the object held still.
+
+A make is a capped, recorded projection onto A + {i}, labelled by the set it reaches; a
+break opens one gap by steepest ascent within the remaining stratum until it reaches the
+approach's standoff, a sticking contact lifting off its point without slipping.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from stratcli.config import PlannerConfig
+from stratcli.faces import KeptFaces
+from stratcli.metric import Metric
+from stratcli.projection import Projector
+from stratcli.stratum import Anchor, pin_rows, stack_rows, tangent_projector
+from stratcli.topology import Topology
+from stratcli.tree import Segment, State, Waypoint
+from stratcli.within import Geodesic
+
+__all__ = ["Moves"]
+
+_LIFT_STEPS = 4.0  # a sticking contact's first step off its point, in steps
+
+
+class Moves:
+    """Make and break, each returning a `Segment`.
+
+    Args:
+        topo: the scene's topology.
+        metric: its metric.
+        proj: the space's projector.
+        faces: the faces kept by held contacts.
+        geodesic: the move within a stratum (its step refinement).
+        label: the state of a configuration with its active set evaluated.
+        cfg: the planner's settings.
+    """
+
+    def __init__(
+        self,
+        topo: Topology,
+        metric: Metric,
+        proj: Projector,
+        faces: KeptFaces,
+        geodesic: Geodesic,
+        label: Callable[[np.ndarray], State],
+        cfg: PlannerConfig,
+    ):
+        self.topo, self.metric, self.proj, self.faces = topo, metric, proj, faces
+        self.geodesic, self.label, self.cfg = geodesic, label, cfg
+        self.geo = proj.geo
+        self.nv = topo.nv
+        self.robot_cols = topo.robot_cols
+        self.weights = metric.weights
+        self.contact_tol = cfg.contact_tol
+        self.offset = 0.5 * cfg.contact_tol
+
+    def make(self, state: State, pair: int) -> Segment:
+        """Close the gap of `pair` while holding the current contacts, object held still.
+
+        A capped, recorded projection onto A + {pair}; the result is labelled by the
+        set reached, so several contacts may be made at once.
+        """
+        cols = self.robot_cols
+        active = tuple(sorted(set(state.active) | {pair}))
+        pr = self.proj.project(
+            state.q, active, state.anchors, cols, step_cap=self.cfg.step, max_iter=40, record=True
+        )
+        if not pr.converged:
+            return Segment((), "projection")
+        relabelled = self._relabel_path(pr.path[:-1], pr.anchors, "make", state.faces)
+        if relabelled is None:
+            return Segment((), "face")
+        wps, held_faces = relabelled
+        self.proj.evaluate(pr.q)
+        faces = self.faces.kept(held_faces, pr.active)
+        if faces is None:
+            return Segment((), "face")
+        final = Waypoint(State(pr.q, pr.active, pr.anchors, faces), "make")
+        return Segment(wps + (final,), "contact")
+
+    def _relabel_path(
+        self,
+        path: tuple[np.ndarray, ...],
+        held: tuple[Anchor, ...],
+        move: str,
+        faces: tuple[tuple[int, int], ...],
+    ) -> tuple[tuple[Waypoint, ...], tuple[tuple[int, int], ...]] | None:
+        """Waypoints for intermediate iterates, each labelled by its own active set; a
+        sticking contact carries the anchor it was pinned by (recorded where it closed),
+        a contact that keeps its face the faces it has kept from `faces` on (None where
+        one moves onto another face); also the faces kept at the last iterate."""
+        out = []
+        for q in path:
+            s = self.label(q)
+            anchors = tuple(a for a in held if a.pair in s.active)
+            kept = self.faces.kept(faces, s.active)
+            if kept is None:
+                return None
+            faces = kept
+            out.append(Waypoint(State(q, s.active, anchors, faces), move))
+        return tuple(out), faces
+
+    def break_contact(self, state: State, pair: int) -> Segment:
+        """Open the gap of `pair` while holding the other contacts, object held still."""
+        cfg = self.cfg
+        rest = tuple(i for i in state.active if i != pair)
+        anchors = tuple(a for a in state.anchors if a.pair != pair)
+        pin = state.anchor_of(pair)
+        cols = self.robot_cols
+        winv = 1.0 / self.weights[cols]
+        q = state.q.copy()
+        phi = self.proj.evaluate(q)
+        # the gap opens to the approach's standoff, not to a few tolerances: from 3 mm the
+        # next approach often could not leave the object's side (the hand wedged between
+        # block, table and obstacle). T-block, fresh seeds 6700-6895, 30 s, side by side:
+        # evaluations 0.960 (90 % bootstrap 0.90-1.02); the cube, seeds 6700-6723: 0.916
+        goal_gap = max(3.0 * self.contact_tol, cfg.standoff)
+        wps: list[Waypoint] = []
+        opened = False  # the pair's gap has been above contact_tol on the way
+        faces = state.faces
+        for _ in range(20):
+            g = self.geo.gradient(pair)[cols]
+            rows = stack_rows(self.geo, rest, anchors, cols, self.offset)
+            J = rows.J
+            lifting = pin is not None and phi[pair] <= self.contact_tol
+            if lifting and pin is not None:
+                # a sticking contact lets go by lifting off its point: while it is still
+                # in contact its recorded points must not slide apart
+                J = np.vstack([J, self._slip_rows(pair, pin, cols)])
+            P = tangent_projector(J, winv)
+            if P is None:
+                return Segment(tuple(wps), "licq")
+            d = P @ (winv * g)  # steepest ascent of phi_pair within the remaining stratum
+            rate = float(g @ d)
+            if rate <= 1e-12:
+                return Segment(tuple(wps), "stuck")
+            need = max(goal_gap - phi[pair], 0.0) + 0.5 * self.contact_tol
+            d *= need / rate
+            nrm = math.sqrt(float(d @ (d / winv)))
+            # a sticking contact leaves its point in one longer step: in steps of `step` a
+            # fingertip rose a fraction of a millimetre each, still labelled held, and its
+            # recorded points drifted apart past contact_tol (3 of 24 cube plans failed
+            # strat check there); the step's midpoint is still checked
+            cap = _LIFT_STEPS * cfg.step if lifting else cfg.step
+            if nrm > cap:
+                d *= cap / nrm
+            dq = np.zeros(self.nv)
+            dq[cols] = d
+            q1, phi1, reason = self.proj.advance(q, phi, dq, set(rest))
+            if reason:
+                return Segment(tuple(wps), reason)
+            pr = self.proj.project(
+                q1, rest, anchors, cols, step_cap=cfg.step, max_iter=10, release=pair, phi0=phi1
+            )
+            if not pr.converged:
+                return Segment(tuple(wps), "projection")
+            mids = self.geodesic.refine(q, pr.q, phi, rest, anchors, cols, release=pair)
+            if mids is None:
+                return Segment(tuple(wps), "midpoint")
+            # each midpoint labelled by its own gap; a contact that touches again once it
+            # has opened is no break (a plan labelled it apart at 0.75 mm): end before it
+            step_wps = []
+            step_faces = faces
+            for qm in mids:
+                gap = self.proj.evaluate(qm)[pair]
+                if opened and gap <= self.contact_tol:
+                    self.proj.evaluate(q)
+                    return Segment(tuple(wps), "midpoint")
+                held = gap <= self.contact_tol
+                if held and pin is not None and self._pin_apart(pin):
+                    # still touching but its points already apart: no label fits (a
+                    # fingertip sunk below the surface, lifting along the normal)
+                    self.proj.evaluate(q)
+                    return Segment(tuple(wps), "midpoint")
+                opened = opened or not held
+                lab = tuple(sorted(set(rest) | ({pair} if held else set())))
+                anc = anchors + tuple(a for a in state.anchors if a.pair == pair and held)
+                kept = self.faces.kept(step_faces, lab)
+                if kept is None:
+                    self.proj.evaluate(q)
+                    return Segment(tuple(wps), "face")
+                step_faces = kept
+                step_wps.append(Waypoint(State(qm, lab, anc, step_faces), "break"))
+            phi_end = self.proj.evaluate(pr.q)
+            if phi_end[pair] <= self.contact_tol and (
+                opened or (pin is not None and self._pin_apart(pin))
+            ):
+                self.proj.evaluate(q)
+                return Segment(tuple(wps), "midpoint")
+            act = set(pr.active)
+            if phi_end[pair] > self.contact_tol:
+                act.discard(pair)
+            else:
+                act.add(pair)
+            kept = self.faces.kept(step_faces, tuple(sorted(act)))
+            if kept is None:
+                self.proj.evaluate(q)
+                return Segment(tuple(wps), "face")
+            faces = kept
+            opened = opened or pair not in act
+            wps.extend(step_wps)
+            q = pr.q
+            phi = phi_end
+            anchors_now = tuple(a for a in pr.anchors if a.pair in act) + tuple(
+                a for a in state.anchors if a.pair == pair and pair in act
+            )
+            wps.append(Waypoint(State(q.copy(), tuple(sorted(act)), anchors_now, faces), "break"))
+            if pair not in act and phi[pair] >= goal_gap:
+                return Segment(tuple(wps), "broken")
+        return Segment(tuple(wps), "stuck")
+
+    def _pin_apart(self, anchor: Anchor) -> bool:
+        """Whether a sticking anchor's recorded points are more than contact_tol apart at
+        the geometry's current state (`strat check` refuses such a contact labelled held)."""
+        geo = self.geo
+        b1, b2 = int(geo.body1[anchor.pair]), int(geo.body2[anchor.pair])
+        h = geo.to_world(b1, anchor.local1) - geo.to_world(b2, anchor.local2)
+        return float(np.sqrt(h @ h)) > 0.99 * self.contact_tol
+
+    def _slip_rows(self, pair: int, anchor: Anchor, cols: np.ndarray) -> np.ndarray:
+        """(<= 2, len(cols)): the velocity of a sticking pair's recorded points apart from
+        each other across its normal (the slip a lift-off must not have); a row the
+        coordinates cannot change (across a planar task's plane) is left out."""
+        _h, J = pin_rows(self.geo, anchor, cols)
+        _p1, _p2, n = self.geo.witness(pair)
+        rows = np.linalg.svd(n[None, :])[2][1:] @ J  # two unit vectors across the normal
+        return rows[np.abs(rows).max(axis=1) > 1e-9 * max(1.0, float(np.abs(J).max()))]
