@@ -78,6 +78,11 @@ class Goal:
         return q
 
     @property
+    def active(self) -> tuple[int, ...]:
+        """The contacts the goal holds (the stratum a goal sample is projected onto)."""
+        return tuple(self.spec.active)
+
+    @property
     def moves_object(self) -> bool:
         """Whether the goal names coordinates (not only an active set)."""
         s = self.spec

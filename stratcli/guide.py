@@ -9,7 +9,7 @@ which object pose the next growth should aim at, and the search keeps its unifor
 beside it, so a guide the robot cannot follow slows the search down but does not stop it.
 
 The path is found by RRT-Connect over the object's coordinates (the metric of
-`StratifiedSpace.object_distances`), shortened by shortcuts and resampled at a fixed
+`Space.object_distances`), shortened by shortcuts and resampled at a fixed
 spacing.
 """
 
@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from stratcli.space import StratifiedSpace
+from stratcli.interface import Space
 
 __all__ = ["ObjectGuide", "plan_object_path"]
 
@@ -39,7 +39,7 @@ class ObjectGuide:
     def __len__(self) -> int:
         return len(self.poses)
 
-    def update(self, space: StratifiedSpace, q: np.ndarray, ahead: int = 4) -> bool:
+    def update(self, space: Space, q: np.ndarray, ahead: int = 4) -> bool:
         """Advance `reached` if q's object pose is near one of the next `ahead` poses."""
         k0 = self.reached + 1
         if k0 >= len(self.poses):
@@ -57,13 +57,13 @@ class ObjectGuide:
         return self.poses[min(k, len(self.poses) - 1)]
 
 
-def _dist(space: StratifiedSpace, qa: np.ndarray, qb: np.ndarray) -> float:
+def _dist(space: Space, qa: np.ndarray, qb: np.ndarray) -> float:
     """Object distance from qa's pose to qb's (the metric of `object_distances`)."""
     return space.object_distance(qb, qa)
 
 
 def _clear_segment(
-    space: StratifiedSpace, qa: np.ndarray, qb: np.ndarray, clearance: float, res: float
+    space: Space, qa: np.ndarray, qb: np.ndarray, clearance: float, res: float
 ) -> bool:
     """Whether the object's straight move qa -> qb keeps `clearance` (checked every `res`)."""
     d = space.difference(qa, qb)
@@ -74,7 +74,7 @@ def _clear_segment(
     return True
 
 
-def _steer(space: StratifiedSpace, qa: np.ndarray, qb: np.ndarray, step: float) -> np.ndarray:
+def _steer(space: Space, qa: np.ndarray, qb: np.ndarray, step: float) -> np.ndarray:
     """qa moved toward qb by at most `step` in the object metric."""
     length = _dist(space, qa, qb)
     if length <= step:
@@ -83,7 +83,7 @@ def _steer(space: StratifiedSpace, qa: np.ndarray, qb: np.ndarray, step: float) 
 
 
 def plan_object_path(
-    space: StratifiedSpace,
+    space: Space,
     rng: np.random.Generator,
     *,
     clearance: float,
@@ -159,7 +159,7 @@ def _chain(nodes: list[np.ndarray], parents: list[int], k: int) -> list[np.ndarr
 
 
 def _shortcut(
-    space: StratifiedSpace,
+    space: Space,
     rng: np.random.Generator,
     path: list[np.ndarray],
     clearance: float,
@@ -178,7 +178,7 @@ def _shortcut(
     return path
 
 
-def _resample(space: StratifiedSpace, path: list[np.ndarray], spacing: float) -> np.ndarray:
+def _resample(space: Space, path: list[np.ndarray], spacing: float) -> np.ndarray:
     """The path's poses every `spacing` along it (its ends kept)."""
     out = [path[0]]
     for qa, qb in zip(path, path[1:], strict=False):

@@ -12,7 +12,8 @@ so what it adds passes the same checks as the rest of the path.
 
 from __future__ import annotations
 
-from stratcli.space import StratifiedSpace, Waypoint
+from stratcli.interface import Space
+from stratcli.tree import Waypoint
 
 __all__ = ["drop_detours"]
 
@@ -30,7 +31,7 @@ def _same_leaf(a: Waypoint, b: Waypoint) -> bool:
     )
 
 
-def drop_detours(space: StratifiedSpace, path: tuple[Waypoint, ...]) -> tuple[Waypoint, ...]:
+def drop_detours(space: Space, path: tuple[Waypoint, ...]) -> tuple[Waypoint, ...]:
     """`path` with its detours through other strata, the object still, replaced by moves
     within one stratum where such a move arrives; the path itself where none does.
 
@@ -76,7 +77,7 @@ def drop_detours(space: StratifiedSpace, path: tuple[Waypoint, ...]) -> tuple[Wa
 
 
 def _splice(
-    space: StratifiedSpace,
+    space: Space,
     path: tuple[Waypoint, ...],
     a: int,
     i: int,
@@ -102,9 +103,7 @@ def _splice(
     return None
 
 
-def _connect(
-    space: StratifiedSpace, a: Waypoint, b: Waypoint, step: float
-) -> list[Waypoint] | None:
+def _connect(space: Space, a: Waypoint, b: Waypoint, step: float) -> list[Waypoint] | None:
     """The waypoints of a move within a's leaf from a to b, the object held, ending with
     b itself; None where the move does not arrive or leaves the leaf."""
     move = "within" if a.state.active else "free"
