@@ -1,6 +1,4 @@
-# A disc pusher with a sticking (high-friction) tip moves a passive block (x, y, yaw)
-# around an obstacle to a pose turned by 90 degrees. The tip pins the point it touches, so
-# one contact is not enough: the plan must break contact and push again elsewhere.
+# A sticking disc tip pushes a block round an obstacle, turning it 90 degrees: it must regrasp.
 name: planar_push
 description: Planar disc pushes a block around an obstacle and turns it by 90 degrees.
 model:

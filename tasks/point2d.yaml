@@ -1,5 +1,4 @@
-# The paper's Figure 2: a point robot (n = 2) between a floor and a wall.
-# Start in free space; the goal is the corner, the stratum S_{floor, wall} of dimension 0.
+# The paper's Figure 2: a point robot (n = 2) from free space to the corner stratum S_{floor, wall}.
 name: point2d
 description: Point robot between a floor and a wall; reach the corner stratum.
 model:

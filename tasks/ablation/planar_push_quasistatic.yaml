@@ -1,7 +1,4 @@
-# planar_push with the quasi-static pushing condition (the ablation of planner.mechanics)
-# A disc pusher with a sticking (high-friction) tip moves a passive block (x, y, yaw)
-# around an obstacle to a pose turned by 90 degrees. The tip pins the point it touches, so
-# one contact is not enough: the plan must break contact and push again elsewhere.
+# planar_push with the quasi-static pushing condition (planner.mechanics ablation, docs/physics.md)
 name: planar_push_quasistatic
 description: Planar disc pushes a block around an obstacle and turns it by 90 degrees.
 model:
