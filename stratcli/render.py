@@ -1,23 +1,20 @@
-"""Offscreen pictures of a plan with MuJoCo's renderer: a storyboard PNG and a video.
+"""Pictures of a plan with MuJoCo's renderer: a storyboard PNG, a video, and the viewer.
 
 A plan is read as `strat check` reads it (`stratcli.check.plan_and_model`: the plan,
 then the standalone MJCF saved beside it), posed waypoint by waypoint, and drawn by
-`mujoco.Renderer` from one free camera. Rendering is headless: MuJoCo's OpenGL backend
-is EGL where it works, else OSMesa (see `gl_backend`); without either a `StratError`
-says what to install.
+`mujoco.Renderer` from one free camera (`stratcli.camera`). Rendering is headless:
+`stratcli.gl` picks the OpenGL backend (EGL where it works, else OSMesa); without either
+a `StratError` says what to install. `view_plan` replays a plan in MuJoCo's interactive
+viewer instead, which needs a display.
 """
 
 from __future__ import annotations
 
 import contextlib
-import functools
-import importlib
 import io
 import math
 import os
 import platform
-import subprocess
-import sys
 import uuid
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -27,16 +24,18 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from stratcli.camera import Camera, fit_camera, pose
 from stratcli.check import plan_and_model
 from stratcli.errors import PlanError, StratError
 from stratcli.fileio import atomic_write_bytes
+from stratcli.gl import gl_backend, open_renderer
 from stratcli.plan import Plan, plan_model_path
 
 __all__ = [
     "VIDEO_SUFFIXES",
-    "Camera",
+    "Camera",  # from stratcli.camera
     "Rendered",
-    "gl_backend",
+    "gl_backend",  # from stratcli.gl
     "load_plan_model",
     "path_lengths",
     "storyboard_waypoints",
@@ -46,36 +45,8 @@ __all__ = [
 ]
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
-_HEADLESS = ("egl", "osmesa")  # tried in this order when MUJOCO_GL is not set
-_PROBE = (
-    "import mujoco\n"
-    "m = mujoco.MjModel.from_xml_string('<mujoco/>')\n"
-    "r = mujoco.Renderer(m, 8, 8)\n"
-    "r.render()\n"
-    "r.close()\n"
-)
 _GAP = 4  # white pixels between storyboard frames
 _HOLD_S = 0.5  # a video rests this long on the last waypoint [s]
-
-
-@dataclass(frozen=True)
-class Camera:
-    """A free camera. Left as None, `lookat` and `distance` are fitted to the plan.
-
-    Attributes:
-        azimuth: Heading of the camera about the world z axis [deg]; 90 looks along +y.
-        elevation: Angle above (positive) or below (negative) the horizon [deg].
-        distance: From the camera to `lookat` [m]; None: the nearest at which every body
-            the plan moves stays in view all along the path.
-        lookat: The point looked at [m]; None: the middle of the box swept by the bodies
-            the plan moves (the robot, the passive object) together with what their pairs
-            touch near them (a floor, a wall, a table).
-    """
-
-    azimuth: float = 90.0
-    elevation: float = -55.0
-    distance: float | None = None
-    lookat: tuple[float, float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -97,133 +68,6 @@ class Rendered:
     width: int
     height: int
     backend: str
-
-
-# --- OpenGL ---------------------------------------------------------------------------------
-
-
-def _probe(backend: str) -> str | None:
-    """None when a fresh Python renders with `backend`, else the last line of its error."""
-    env = dict(os.environ, MUJOCO_GL=backend)
-    env.pop("PYOPENGL_PLATFORM", None)  # mujoco.<backend> sets it to its own platform
-    try:
-        done = subprocess.run(
-            [sys.executable, "-c", _PROBE],
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=60,
-            check=False,
-        )
-    except (OSError, subprocess.SubprocessError) as exc:
-        return f"{type(exc).__name__}: {exc}"
-    if done.returncode == 0:
-        return None
-    lines = [ln for ln in done.stderr.strip().splitlines() if ln.strip()]
-    return lines[-1].strip() if lines else f"exit status {done.returncode}"
-
-
-def _no_gl(tried: Sequence[tuple[str, str]]) -> StratError:
-    reasons = "; ".join(f"MUJOCO_GL={b}: {why}" for b, why in tried)
-    return StratError(
-        f"cannot render offscreen: no OpenGL backend works here ({reasons}). Install EGL "
-        "(Debian/Ubuntu: libegl1, with Mesa or a GPU driver) or OSMesa (libosmesa6), or set "
-        "MUJOCO_GL to a backend that works on this machine; `strat report` leaves "
-        "storyboards out without one"
-    )
-
-
-def gl_backend() -> str:
-    """The OpenGL backend MuJoCo renders offscreen with in this process, chosen once.
-
-    MUJOCO_GL, when set, is the user's choice and the only one tried. Otherwise EGL and
-    then OSMesa are each tried in a short-lived Python (a backend cannot be tried and
-    dropped in-process: PyOpenGL binds its platform on first import), and the first that
-    renders is put into MUJOCO_GL and loaded here. Either way a tiny scene is rendered here
-    before the backend is returned; the outcome, failure included, is kept for the life of
-    the process.
-
-    Returns:
-        The backend's name, e.g. "egl".
-
-    Raises:
-        StratError: No backend renders; the message gives each backend's error.
-    """
-    backend, error = _choose_backend()
-    if backend is None:
-        raise StratError(error)
-    return backend
-
-
-@functools.cache
-def _choose_backend() -> tuple[str | None, str]:
-    """(backend, "") or (None, the message of the error `gl_backend` raises)."""
-    chosen = os.environ.get("MUJOCO_GL", "").strip().lower()
-    if not chosen and platform.system() != "Linux":
-        chosen = "default"  # MuJoCo's own choice (CGL on macOS, WGL on Windows) is headless
-    if chosen:
-        try:
-            if chosen in _HEADLESS:
-                _load(chosen)  # in case MuJoCo was imported before MUJOCO_GL was set
-            why = _render_here()
-        except StratError as exc:
-            why = str(exc)
-        return (chosen, "") if why is None else (None, str(_no_gl([(chosen, why)])))
-    tried = []
-    for backend in _HEADLESS:
-        why = _probe(backend)
-        if why is None:
-            os.environ["MUJOCO_GL"] = backend
-            _load(backend)
-            why = _render_here()
-            if why is None:
-                return backend, ""
-        tried.append((backend, why))
-    return None, str(_no_gl(tried))
-
-
-def _render_here() -> str | None:
-    """None when this process renders a tiny scene, else the error, on one line."""
-    try:
-        model = mujoco.MjModel.from_xml_string("<mujoco/>")
-        with mujoco.Renderer(model, 8, 8) as renderer:
-            renderer.render()
-    except Exception as exc:  # GL failures arrive as many types (FatalError, GLError, ...)
-        return f"{type(exc).__name__}: {' '.join(str(exc).split())}"
-    return None
-
-
-def _load(backend: str) -> None:
-    """Make `mujoco.Renderer` create `backend`'s GL contexts from now on.
-
-    MuJoCo picks its context class when it is first imported, from MUJOCO_GL; a process that
-    imported it before MUJOCO_GL was set holds GLFW's, which needs a display. The
-    renderer looks the class up on its `gl_context` module at each construction, so it is
-    set there once.
-    """
-    ctx = getattr(sys.modules[mujoco.Renderer.__module__], "gl_context", None)
-    current = getattr(ctx, "GLContext", None)
-    if ctx is None or getattr(current, "__module__", "") == f"mujoco.{backend}":
-        return
-    try:
-        ctx.GLContext = importlib.import_module(f"mujoco.{backend}").GLContext
-    except (ImportError, AttributeError, OSError) as exc:
-        raise StratError(
-            f"cannot load MuJoCo's {backend} OpenGL backend in this process ({exc}); set "
-            f"MUJOCO_GL={backend} before Python starts"
-        ) from None
-
-
-def _renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
-    """A renderer of `width` x `height` pixels, its offscreen buffer grown to fit."""
-    backend = gl_backend()
-    vis = model.vis.global_
-    vis.offwidth = max(int(vis.offwidth), width)
-    vis.offheight = max(int(vis.offheight), height)
-    try:
-        return mujoco.Renderer(model, height=height, width=width)
-    except Exception as exc:  # GL failures arrive as many types (FatalError, GLError, ...)
-        raise _no_gl([(backend, f"{type(exc).__name__}: {' '.join(str(exc).split())}")]) from None
 
 
 # --- the plan and its model -----------------------------------------------------------------
@@ -302,125 +146,7 @@ def storyboard_waypoints(lengths: Sequence[float] | np.ndarray, frames: int) -> 
     return sorted(set(picks))
 
 
-# --- the camera -----------------------------------------------------------------------------
-
-
-def _passive_bodies(plan: Plan, model: mujoco.MjModel) -> list[int]:
-    bodies = []
-    for name in plan.passive_joints:
-        j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
-        if j >= 0:
-            bodies.append(int(model.jnt_bodyid[j]))
-    return sorted(set(bodies))
-
-
-def _pose(model: mujoco.MjModel, data: mujoco.MjData, qpos: Sequence[float] | np.ndarray) -> None:
-    """Pose `data` at `qpos` for drawing.
-
-    The scene depends on position only (body and geom poses, cameras, lights, tendon
-    paths), which `mj_fwdPosition` computes; velocities and forces are never drawn.
-    """
-    data.qpos[:] = qpos
-    mujoco.mj_fwdPosition(model, data)
-
-
-def _pair_bodies(plan: Plan, model: mujoco.MjModel) -> list[int]:
-    names = {n for p in plan.pairs for n in (p.body1, p.body2)}
-    ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in names]
-    # and the bodies of the pairs' geoms: a side's attached bodies (a gripper's fingers)
-    geoms = [g for p in plan.pairs for g in (*p.geom_ids1, *p.geom_ids2) if 0 <= g < model.ngeom]
-    ids += [int(b) for b in model.geom_bodyid[geoms]]
-    return sorted({int(b) for b in ids if b > 0})
-
-
-def _shown_geoms(model: mujoco.MjModel, bodies: Sequence[int]) -> np.ndarray:
-    """Geoms of `bodies` that the renderer draws: groups 0-2 (MuJoCo's default), not
-    transparent, and not planes (which are infinite)."""
-    keep = np.isin(model.geom_bodyid, bodies)
-    keep &= model.geom_group < 3
-    keep &= model.geom_rgba[:, 3] > 0
-    keep &= model.geom_type != int(mujoco.mjtGeom.mjGEOM_PLANE)
-    return np.flatnonzero(keep)
-
-
-_SIGNS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])  # (8, 3)
-
-
-def _corners(
-    model: mujoco.MjModel, data: mujoco.MjData, poses: Sequence[Any], geoms: np.ndarray
-) -> np.ndarray:
-    """The world corners of each geom's bounding box at each pose: (P * G * 8, 3) [m]."""
-    aabb = model.geom_aabb[geoms]  # (G, 6): centre and half sizes in the geom frame
-    local = aabb[:, None, :3] + _SIGNS[None] * aabb[:, None, 3:]  # (G, 8, 3)
-    out = []
-    for wp in poses:
-        _pose(model, data, wp.qpos)
-        rot = data.geom_xmat[geoms].reshape(-1, 3, 3)  # (G, 3, 3)
-        out.append(data.geom_xpos[geoms, None] + np.einsum("gij,gkj->gki", rot, local))
-    return np.asarray(out).reshape(-1, 3)
-
-
-def _fit(camera: Camera, plan: Plan, model: mujoco.MjModel, aspect: float) -> mujoco.MjvCamera:
-    """The free camera of `camera`, with lookat and distance fitted to the plan.
-
-    What must stay in view is every drawn geom of the bodies that move (the robot, the
-    object) at every pose along the path, and the still bodies the task's pairs name (what
-    they touch: a floor, a wall, a table) where they are near the motion. The camera
-    looks at the middle of their bounding box, from the nearest distance at which every
-    corner of their bounding boxes lies inside both fields of view.
-
-    Args:
-        camera: Angles, and the lookat and distance when given.
-        plan: The plan, posed at up to 50 of its waypoints.
-        model: Its model.
-        aspect: Image width over height.
-    """
-    cam = mujoco.MjvCamera()
-    mujoco.mjv_defaultFreeCamera(model, cam)
-    cam.azimuth, cam.elevation = camera.azimuth, camera.elevation
-    data = mujoco.MjData(model)
-    step = max(1, len(plan.waypoints) // 50)  # 50 poses are plenty to bound the motion
-    poses = [*plan.waypoints[::step], plan.waypoints[-1]]
-    body_pos = []
-    for wp in poses:
-        _pose(model, data, wp.qpos)
-        body_pos.append(data.xpos.copy())
-    moving = np.flatnonzero(np.ptp(np.asarray(body_pos), axis=0).max(axis=1) > 1e-6)
-    active = sorted({*_passive_bodies(plan, model), *(int(b) for b in moving)})
-    still = sorted(set(_pair_bodies(plan, model)) - set(active))
-    pts = _corners(model, data, poses, _shown_geoms(model, active))
-    if still:
-        near = _corners(model, data, poses[:1], _shown_geoms(model, still))
-        if pts.size:  # cut to the moving box, grown by 30% of its size on each side
-            lo, hi = pts.min(axis=0), pts.max(axis=0)
-            grow = 0.3 * np.maximum(hi - lo, 0.05 * float(model.stat.extent))
-            near = np.clip(near, lo - grow, hi + grow)
-        pts = np.concatenate([pts, near])
-    if pts.size == 0:
-        pts = _corners(model, data, poses[:1], _shown_geoms(model, list(range(model.nbody))))
-    if camera.lookat is not None:
-        lookat = np.asarray(camera.lookat, dtype=float)
-    elif pts.size:
-        lookat = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
-    else:
-        lookat = np.asarray(model.stat.center, dtype=float)
-    cam.lookat[:] = lookat
-    if camera.distance is not None:
-        cam.distance = camera.distance
-        return cam
-    az, el = math.radians(camera.azimuth), math.radians(camera.elevation)
-    forward = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
-    up = np.array([-math.sin(el) * math.cos(az), -math.sin(el) * math.sin(az), math.cos(el)])
-    right = np.cross(forward, up)
-    tan_y = 0.92 * math.tan(math.radians(float(model.vis.global_.fovy)) / 2)  # 8% margin
-    tan_x = tan_y * aspect
-    rel = pts - lookat  # (N, 3): the camera sits at lookat - distance * forward
-    # a point at depth distance + rel.forward is in view when |rel.right| and |rel.up| are
-    # within that depth times the tangents of the half fields of view
-    need = np.maximum(np.abs(rel @ right) / tan_x, np.abs(rel @ up) / tan_y) - rel @ forward
-    floor = 0.1 * float(model.stat.extent) + 1e-3
-    cam.distance = max(float(need.max()) if need.size else 0.0, floor)
-    return cam
+# --- frames ---------------------------------------------------------------------------------
 
 
 def _draw(renderer: mujoco.Renderer, data: mujoco.MjData, cam: mujoco.MjvCamera) -> np.ndarray:
@@ -439,9 +165,6 @@ def _draw(renderer: mujoco.Renderer, data: mujoco.MjData, cam: mujoco.MjvCamera)
         renderer.disable_segmentation_rendering()
     rgb[seg[..., 0] < 0] = 255
     return rgb
-
-
-# --- frames ---------------------------------------------------------------------------------
 
 
 def _font(height: int) -> Any:
@@ -513,15 +236,15 @@ def render_storyboard(
     _check_size(width, height, frames)
     plan, model = load_plan_model(plan_path)
     picks = storyboard_waypoints(path_lengths(plan, model), frames)
-    cam = _fit(camera or Camera(), plan, model, width / height)
+    cam = fit_camera(camera or Camera(), plan, model, width / height)
     data = mujoco.MjData(model)
     font = _font(height)
     n = len(picks)
     sheet = np.full((height, n * width + (n - 1) * _GAP, 3), 255, dtype=np.uint8)
-    renderer = _renderer(model, width, height)
+    renderer = open_renderer(model, width, height)
     try:
         for i, k in enumerate(picks):
-            _pose(model, data, plan.waypoints[k].qpos)
+            pose(model, data, plan.waypoints[k].qpos)
             img = _draw(renderer, data, cam)
             if labels:
                 img = _label(img, _caption(plan, k), font)
@@ -641,20 +364,20 @@ def render_video(
     if not fps > 0 or not duration > 0:
         raise StratError(f"--fps and --duration must be positive, found {fps:g} and {duration:g}")
     plan, model = load_plan_model(plan_path)
-    cam = _fit(camera or Camera(), plan, model, width / height)
+    cam = fit_camera(camera or Camera(), plan, model, width / height)
     data = mujoco.MjData(model)
     font = _font(height)
     count = max(2, round(duration * fps))
     hold = round(_HOLD_S * fps)
     pad = (height % 2, width % 2) if suffix == ".mp4" else (0, 0)
-    renderer = _renderer(model, width, height)
+    renderer = open_renderer(model, width, height)
     n = 0
     try:
         with _replacing(target) as tmp:
             writer = _video_writer(tmp, suffix, fps)
             try:
                 for q, k in _samples(plan, model, count):
-                    _pose(model, data, q)
+                    pose(model, data, q)
                     img = _draw(renderer, data, cam)
                     if labels:
                         img = _label(img, _caption(plan, k), font)
@@ -716,7 +439,7 @@ def view_plan(
     fps = 60.0
     count = max(2, round(duration * fps))
     data = mujoco.MjData(model)
-    _pose(model, data, plan.waypoints[0].qpos)
+    pose(model, data, plan.waypoints[0].qpos)
     try:
         handle = mujoco.viewer.launch_passive(model, data)
     except Exception as exc:  # no GLFW, no GL, or macOS outside mjpython
@@ -730,7 +453,7 @@ def view_plan(
                 if not viewer.is_running():
                     return
                 with viewer.lock():
-                    _pose(model, data, q)
+                    pose(model, data, q)
                 viewer.sync()
                 time.sleep(1.0 / fps)
             time.sleep(1.0)

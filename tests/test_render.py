@@ -2,7 +2,7 @@
 
 The plan is point2d planned once with seed 0 (milliseconds). Every test that draws asks
 for the `gl` fixture, which skips it, with the reason, where no OpenGL backend renders
-(see `stratcli.render.gl_backend`); the others run everywhere.
+(see `stratcli.gl.gl_backend`); the others run everywhere.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner, Result
 
-from stratcli import render
+from stratcli import gl as gl_module
 from stratcli.cli import app
 from stratcli.errors import PlanError, StratError
 from stratcli.plan import load_plan
@@ -68,11 +68,11 @@ def gl() -> str:
 def no_gl(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
     """A machine where neither EGL nor OSMesa renders."""
     monkeypatch.delenv("MUJOCO_GL", raising=False)
-    monkeypatch.setattr(render.platform, "system", lambda: "Linux")
-    monkeypatch.setattr(render, "_probe", lambda backend: f"no {backend} here")
-    render._choose_backend.cache_clear()
+    monkeypatch.setattr(gl_module.platform, "system", lambda: "Linux")
+    monkeypatch.setattr(gl_module, "_probe", lambda backend: f"no {backend} here")
+    gl_module._choose_backend.cache_clear()
     yield
-    render._choose_backend.cache_clear()
+    gl_module._choose_backend.cache_clear()
 
 
 def copy_plan(plan: Path, folder: Path) -> Path:

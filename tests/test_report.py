@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner, Result
 
-from stratcli import render
+from stratcli import gl as gl_module
 from stratcli.bench import read_trials, run_bench, summarize
 from stratcli.cli import app
 from stratcli.errors import PlanError, StratError
@@ -258,11 +258,11 @@ def gl_or_none() -> str | None:
 def no_gl(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
     """A machine where neither EGL nor OSMesa renders."""
     monkeypatch.delenv("MUJOCO_GL", raising=False)
-    monkeypatch.setattr(render.platform, "system", lambda: "Linux")
-    monkeypatch.setattr(render, "_probe", lambda backend: f"no {backend} here")
-    render._choose_backend.cache_clear()
+    monkeypatch.setattr(gl_module.platform, "system", lambda: "Linux")
+    monkeypatch.setattr(gl_module, "_probe", lambda backend: f"no {backend} here")
+    gl_module._choose_backend.cache_clear()
     yield
-    render._choose_backend.cache_clear()
+    gl_module._choose_backend.cache_clear()
 
 
 def test_write_figures(results: Path, tmp_path: Path) -> None:
