@@ -539,7 +539,7 @@ def test_bench_command_refuses_an_unknown_backend(tmp_path: Path) -> None:
     [(2.0, 0.0, "2 / 0"), (5.5, 4, "5.5 / 4"), (None, None, "-")],
 )
 def test_bench_table_prints_makes_and_breaks(makes: Any, breaks: Any, text: str) -> None:
-    from stratcli.cli import _makes_breaks
+    from stratcli.cli_bench import _makes_breaks
 
     assert _makes_breaks(makes, breaks) == text
 

@@ -1,0 +1,192 @@
+"""The `strat` commands on one task and its plan: `plan` it, `check` the plan, `simulate` it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.markup import escape
+from rich.table import Table
+
+from stratcli.cli_shared import console, fail, require
+from stratcli.errors import StratError
+
+# a rejected projection's reason in words (the records keep the short keys; docs/planner.md)
+_FAULT_WORDS = {
+    "licq": "dependent constraint rows",
+    "diverged": "did not converge",
+    "nan": "not a number",
+    "apart": "met a pair that must stay apart",
+    "penetration": "sank into a body",
+    "pin gap": "sticking points pulled apart",
+}
+
+
+def plan(
+    task: Annotated[Path, typer.Argument(help="task YAML, e.g. tasks/planar_push.yaml")],
+    seed: Annotated[int | None, typer.Option(help="random seed (default: the task's seed)")] = None,
+    out: Annotated[
+        Path | None, typer.Option(help="plan file (default results/<task>/plans/seed<N>.json)")
+    ] = None,
+    time_limit: Annotated[
+        float | None, typer.Option(help="planning time limit [s] (default: the task's)")
+    ] = None,
+) -> None:
+    """Plan a task and write the plan (JSON) with its compiled model (MJCF) next to it.
+
+    Exits 0 when the goal is reached, 1 when a limit ran out (the plan to the closest
+    node is still written, marked unsolved), 2 on bad input.
+    """
+    from stratcli.solve import plan_task
+
+    require("--seed", seed, least=0)
+    require("--time-limit", time_limit, least=0, strict=True, unit=" s")
+    try:
+        outcome = plan_task(task, seed=seed, out=out, time_limit=time_limit)
+    except StratError as exc:
+        fail(exc)
+        return
+    r, p = outcome.result, outcome.plan
+    st = r.stats
+    strata: list[str] = []
+    for wp in p.waypoints:
+        label = "{" + ", ".join(wp.active) + "}"
+        if not strata or strata[-1] != label:
+            strata.append(label)
+    colour = "green" if r.solved else "yellow"
+    console.print(
+        f"[bold {colour}]{r.status.value}[/] {p.task_name} seed {p.seed}: {r.status.message}"
+    )
+    t = Table(show_header=False, box=None)
+    t.add_row("planning time", f"{st.planning_time_s * 1e3:.0f} ms")
+    t.add_row("makes / breaks", f"{st.makes} / {st.breaks}")
+    t.add_row("nodes", str(st.nodes) + (f" (after {st.restarts} restarts)" if st.restarts else ""))
+    t.add_row("path length", f"{st.path_length:.3f}")
+    t.add_row("waypoints", str(len(p.waypoints)))
+    kinds = ", ".join(f"{_FAULT_WORDS.get(k, k)} {v}" for k, v in st.faults.items())
+    t.add_row(
+        "rejected projections", f"{st.rejected_projections}" + (f" ({kinds})" if kinds else "")
+    )
+    walk = " -> ".join(strata)
+    t.add_row(
+        "strata visited", f"{st.strata_visited}: {walk if len(walk) < 400 else walk[:400] + ' ...'}"
+    )
+    if not r.solved:
+        t.add_row("goal distance", f"{st.goal_distance:.3g} (1 = at tolerance)")
+    t.add_row("plan", str(outcome.path))
+    console.print(t)
+    raise typer.Exit(0 if r.solved else 1)
+
+
+def check(
+    plan_file: Annotated[
+        Path, typer.Argument(metavar="PLAN", help="plan JSON written by `strat plan`")
+    ],
+) -> None:
+    """Re-check a plan against its model file, independently of the planner.
+
+    Verifies that the first waypoint is the task's start, every pair's gap at every
+    waypoint and continuously between them (sub-steps bounded by the joints' lever arms),
+    the active labels, that the object moves only under the minimum-contact rule and each
+    held contact inside its cone about the 3-D normal (never pulling), joint limits,
+    sticking points, the faces of keep_face contacts, the goal and the make/break counts.
+    The verdict says "ok, solved" or "ok, unsolved (status)"; exits 1 on any violation.
+    """
+    from stratcli.check import check_plan
+
+    try:
+        report = check_plan(plan_file)
+    except StratError as exc:
+        fail(exc)
+        return
+    if report.ok:
+        colour = "green" if report.solved else "yellow"
+        console.print(
+            f"[bold {colour}]{report.verdict}[/] {plan_file}: {report.checked_waypoints} "
+            f"waypoints, {report.checked_substeps} sub-steps between them, {report.makes} "
+            f"makes / {report.breaks} breaks, deepest penetration "
+            f"{report.max_penetration:.2g} m"
+        )
+        return
+    console.print(f"[bold red]{report.violation_count} violation(s)[/] in {plan_file}:")
+    for v in report.violations:
+        console.print(f"  - {escape(str(v))}", highlight=False)
+    raise typer.Exit(1)
+
+
+def simulate(
+    plan_file: Annotated[
+        Path, typer.Argument(metavar="PLAN", help="plan JSON written by `strat plan`")
+    ],
+    json_out: Annotated[
+        bool, typer.Option("--json", help="print the result as one JSON object")
+    ] = False,
+    support_friction_scale: Annotated[
+        float, typer.Option(help="multiply the table's friction under the object by this")
+    ] = 1.0,
+    contact_friction_scale: Annotated[
+        float, typer.Option(help="multiply the robot-object friction by this")
+    ] = 1.0,
+) -> None:
+    """Replay a plan under MuJoCo's contact dynamics and say where the object ends.
+
+    The robot is driven along the plan's path, slowly where it touches the object; the
+    object moves only as the contacts, its support's friction and its inertia make it:
+    a planar object rests on a table plane under gravity, an object on a pivot keeps its
+    joint with friction and damping (docs/physics.md). The physics comes from the task's
+    `physics:` section. Prints the final position and angle error against the goal,
+    whether they are within its tolerances, and the largest deviation from the plan.
+    Exits 0 when the plan executes, 1 when it does not.
+    """
+    import json
+
+    from stratcli.simulate import simulate_file
+
+    require("--support-friction-scale", support_friction_scale, least=0.0, strict=True)
+    require("--contact-friction-scale", contact_friction_scale, least=0.0, strict=True)
+    try:
+        with console.status("simulating...", spinner="dots"):
+            replay = simulate_file(
+                plan_file,
+                support_scale=support_friction_scale,
+                contact_scale=contact_friction_scale,
+            )
+    except StratError as exc:
+        fail(exc)
+    if json_out:
+        print(json.dumps(replay.to_dict()))
+    else:
+        verdict = "executes" if replay.executes else "does not execute"
+        colour = "green" if replay.executes else "red"
+        tol = "" if replay.pos_tol is None else f" (tol {replay.pos_tol * 1000:.3g} mm)"
+        ang = "" if replay.angle_tol_deg is None else f" (tol {replay.angle_tol_deg:.3g} deg)"
+        console.print(f"[bold {colour}]{verdict}[/] {plan_file} in physics:", highlight=False)
+        table = Table(show_header=False, box=None, pad_edge=False)
+        table.add_row("final position error", f"{replay.position_error * 1000:.3g} mm{tol}")
+        table.add_row("final angle error", f"{replay.angle_error_deg:.3g} deg{ang}")
+        table.add_row(
+            "largest deviation",
+            f"{replay.max_deviation * 1000:.3g} mm, {replay.max_angle_deviation_deg:.3g} deg "
+            f"(waypoint {replay.worst_waypoint})",
+        )
+        if replay.unstable_at is not None:
+            table.add_row(
+                "unstable",
+                f"from waypoint {replay.unstable_at}: the robot pressed into an object physics "
+                "had left elsewhere; the replay stops there",
+            )
+        first = replay.first_off_waypoint
+        table.add_row(
+            "first off the plan",
+            "never" if first is None else f"waypoint {first} (>1 cm or >5 deg)",
+        )
+        ph = replay.physics
+        table.add_row(
+            "physics",
+            f"{replay.support}; friction robot-object {ph['contact_friction']:.3g}, support "
+            f"{ph['support_friction']:.3g}; {replay.duration:.3g} s simulated",
+        )
+        console.print(table)
+    if not replay.executes:
+        raise typer.Exit(1)
