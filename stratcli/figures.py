@@ -193,7 +193,7 @@ def plot_strata(
             f"The strata picture is drawn for a task with two robot coordinates; "
             f"{plan.task_name} has n = {space.n}."
         )
-    qa = [int(space._q_of_dof[c]) for c in space.all_cols]
+    qa = [int(space.q_of_dof[c]) for c in space.all_cols]
     lo, hi = space.lower[qa], space.upper[qa]
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
         raise StratError(f"{plan.task_name}: its two coordinates need finite joint ranges.")
