@@ -5,6 +5,7 @@ MJCF of the scene it was planned in, so that `strat check` can re-verify it from
 files alone. Serialisation is deterministic: the same `Plan` gives byte-identical files
 (fixed key order, floats as Python `repr`, mapping keys sorted, no timestamps and no
 wall-clock measurement: the planning time stays in memory, on `PlanResult.stats`).
+The records and their rules are `stratcli.records`; this module reads and writes the files.
 """
 
 from __future__ import annotations
@@ -12,16 +13,28 @@ from __future__ import annotations
 import json
 import os
 import re
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Mapping
 from pathlib import Path, PurePosixPath
-from typing import TYPE_CHECKING, Any, Self
+
+from pydantic import ValidationError
 
 from stratcli.errors import PlanError, StratError
 from stratcli.fileio import atomic_write_bytes, atomic_write_text
-
-if TYPE_CHECKING:
-    from stratcli.scene import GoalSpec, PairSpec
+from stratcli.records import (
+    MOVES,
+    PLAN_FORMAT,
+    READABLE_FORMATS,
+    STATUSES,
+    BallGoalRecord,
+    GoalRecord,
+    JointGoalRecord,
+    PairRecord,
+    Plan,
+    SE2GoalRecord,
+    Stats,
+    Waypoint,
+    describe,
+)
 
 __all__ = [
     "PLAN_FORMAT",
@@ -45,576 +58,6 @@ __all__ = [
     "check_outputs",
 ]
 
-PLAN_FORMAT = "stratcli-plan/2"
-# Version 1 is version 2 plus `stats.planning_time_s`, a wall-clock time that made two runs
-# of one seed differ; its files still read (the time is dropped) so that older results check.
-_FORMAT_1 = "stratcli-plan/1"
-READABLE_FORMATS = (PLAN_FORMAT, _FORMAT_1)
-MOVES = ("start", "free", "within", "make", "break")  # "start" only for waypoint 0
-STATUSES = ("solved", "time_limit", "node_limit", "failed")
-
-
-# --- reading JSON values with the dotted key in every message ------------------------------
-
-
-def _object(
-    value: Any, where: str, keys: Sequence[str], optional: Sequence[str] = ()
-) -> Mapping[str, Any]:
-    """Check `value` is a JSON object holding exactly `keys`, and maybe some of `optional`."""
-    if not isinstance(value, Mapping):
-        raise PlanError(f"'{where}' must be an object, got {type(value).__name__}")
-    missing = [k for k in keys if k not in value]
-    if missing:
-        raise PlanError(f"missing key '{_join(where, missing[0])}'")
-    unknown = sorted(str(k) for k in value if k not in keys and k not in optional)
-    if unknown:
-        raise PlanError(
-            f"unknown key '{_join(where, unknown[0])}'; keys there are: "
-            f"{', '.join((*keys, *optional))}"
-        )
-    return value
-
-
-def _join(where: str, key: str) -> str:
-    return f"{where}.{key}" if where else key
-
-
-def _float(value: Any, where: str) -> float:
-    # bool is an int subclass, but `true` is never a number in a plan.
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise PlanError(f"'{where}' must be a number, got {value!r}")
-    return float(value)
-
-
-def _int(value: Any, where: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise PlanError(f"'{where}' must be an integer, got {value!r}")
-    return int(value)
-
-
-def _bool(value: Any, where: str) -> bool:
-    if not isinstance(value, bool):
-        raise PlanError(f"'{where}' must be true or false, got {value!r}")
-    return value
-
-
-def _str(value: Any, where: str) -> str:
-    if not isinstance(value, str):
-        raise PlanError(f"'{where}' must be a string, got {value!r}")
-    return value
-
-
-def _list(value: Any, where: str, length: int | None = None) -> list[Any]:
-    if not isinstance(value, list):
-        raise PlanError(f"'{where}' must be a list, got {type(value).__name__}")
-    if length is not None and len(value) != length:
-        raise PlanError(f"'{where}' must have {length} entries, got {len(value)}")
-    return value
-
-
-def _floats(value: Any, where: str, length: int | None = None) -> list[float]:
-    return [_float(v, f"{where}[{i}]") for i, v in enumerate(_list(value, where, length))]
-
-
-def _ints(value: Any, where: str, length: int | None = None) -> list[int]:
-    return [_int(v, f"{where}[{i}]") for i, v in enumerate(_list(value, where, length))]
-
-
-def _strs(value: Any, where: str, length: int | None = None) -> list[str]:
-    return [_str(v, f"{where}[{i}]") for i, v in enumerate(_list(value, where, length))]
-
-
-# --- records --------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Waypoint:
-    """One configuration of the hybrid path and the stratum it lies on.
-
-    Attributes:
-        qpos: The full configuration, length nq [m, rad, quaternion components].
-        active: Names of the active pairs A(q), in pair order.
-        move: "start" for the first waypoint, then the move that reached this one:
-            "free", "within", "make" or "break".
-        anchors: For each sticking pair held here, [l1, l2]: the contact point in the
-            body1 frame and the same world point in the body2 frame [m]. Empty when no
-            sticking contact is held.
-    """
-
-    qpos: list[float]
-    active: list[str]
-    move: str
-    anchors: dict[str, list[list[float]]] = field(default_factory=dict)
-
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON object of this waypoint (anchor keys sorted)."""
-        return {
-            "qpos": [float(v) for v in self.qpos],
-            "active": [str(a) for a in self.active],
-            "move": str(self.move),
-            "anchors": {
-                str(k): [[float(v) for v in p] for p in self.anchors[k]]
-                for k in sorted(self.anchors)
-            },
-        }
-
-    @classmethod
-    def from_dict(cls, d: Any, where: str = "waypoint") -> Self:
-        """Read a waypoint; raises PlanError naming the offending key."""
-        d = _object(d, where, ("qpos", "active", "move", "anchors"))
-        anchors_where = _join(where, "anchors")
-        raw = d["anchors"]
-        if not isinstance(raw, Mapping):
-            raise PlanError(f"'{anchors_where}' must be an object, got {type(raw).__name__}")
-        anchors: dict[str, list[list[float]]] = {}
-        for name, pts in raw.items():
-            w = f"{anchors_where}.{name}"
-            anchors[str(name)] = [
-                _floats(p, f"{w}[{j}]", 3) for j, p in enumerate(_list(pts, w, 2))
-            ]
-        return cls(
-            qpos=_floats(d["qpos"], _join(where, "qpos")),
-            active=_strs(d["active"], _join(where, "active")),
-            move=_str(d["move"], _join(where, "move")),
-            anchors=anchors,
-        )
-
-
-@dataclass(frozen=True)
-class PairRecord:
-    """One body pair of the task as the plan saw it (names and model ids of its geoms).
-
-    Attributes:
-        name: The pair's name; `Waypoint.active` refers to it.
-        body1: The first body (the robot side of a support pair).
-        body2: The second body (the object side of a support pair).
-        geoms1: Names of body1's geoms that count for the pair's gap ("" if unnamed).
-        geoms2: Names of body2's geoms that count for the pair's gap.
-        geom_ids1: Model ids of `geoms1`, same order.
-        geom_ids2: Model ids of `geoms2`, same order.
-        contact: True if the pair may touch; False if it must stay apart.
-        stick: True if a held contact sticks (no sliding on either body).
-        cone_deg: Half-angle of the contact cone [deg]; 90 means "push, never pull".
-        support: True if the pair counts toward the minimum-contact rule.
-        filtered: True if the task chose the geoms rather than taking all collision geoms.
-        keep_face: True if a held contact stays on one face of the object's boxes (a plan
-            without the key reads as False).
-    """
-
-    name: str
-    body1: str
-    body2: str
-    geoms1: list[str]
-    geoms2: list[str]
-    geom_ids1: list[int]
-    geom_ids2: list[int]
-    contact: bool
-    stick: bool = False
-    cone_deg: float = 90.0
-    support: bool = False
-    filtered: bool = False
-    keep_face: bool = False
-
-    _KEYS = (
-        "name", "body1", "body2", "geoms1", "geoms2", "geom_ids1", "geom_ids2",
-        "contact", "stick", "cone_deg", "support", "filtered",
-    )  # fmt: skip
-    _OPTIONAL = ("keep_face",)
-
-    @classmethod
-    def from_spec(cls, spec: PairSpec) -> Self:
-        """The record of a resolved scene pair."""
-        return cls(
-            name=spec.name,
-            body1=spec.body1,
-            body2=spec.body2,
-            geoms1=list(spec.geoms1),
-            geoms2=list(spec.geoms2),
-            geom_ids1=[int(g) for g in spec.geom_ids1],
-            geom_ids2=[int(g) for g in spec.geom_ids2],
-            contact=bool(spec.contact),
-            stick=bool(spec.stick),
-            cone_deg=float(spec.cone_deg),
-            support=bool(spec.support),
-            filtered=bool(spec.filtered),
-            keep_face=bool(spec.keep_face),
-        )
-
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON object of this pair."""
-        return {
-            "name": str(self.name),
-            "body1": str(self.body1),
-            "body2": str(self.body2),
-            "geoms1": [str(g) for g in self.geoms1],
-            "geoms2": [str(g) for g in self.geoms2],
-            "geom_ids1": [int(g) for g in self.geom_ids1],
-            "geom_ids2": [int(g) for g in self.geom_ids2],
-            "contact": bool(self.contact),
-            "stick": bool(self.stick),
-            "cone_deg": float(self.cone_deg),
-            "support": bool(self.support),
-            "filtered": bool(self.filtered),
-            "keep_face": bool(self.keep_face),
-        }
-
-    @classmethod
-    def from_dict(cls, d: Any, where: str = "pair") -> Self:
-        """Read a pair; raises PlanError naming the offending key."""
-        d = _object(d, where, cls._KEYS, cls._OPTIONAL)
-        return cls(
-            name=_str(d["name"], _join(where, "name")),
-            body1=_str(d["body1"], _join(where, "body1")),
-            body2=_str(d["body2"], _join(where, "body2")),
-            geoms1=_strs(d["geoms1"], _join(where, "geoms1")),
-            geoms2=_strs(d["geoms2"], _join(where, "geoms2")),
-            geom_ids1=_ints(d["geom_ids1"], _join(where, "geom_ids1"), len(d["geoms1"])),
-            geom_ids2=_ints(d["geom_ids2"], _join(where, "geom_ids2"), len(d["geoms2"])),
-            contact=_bool(d["contact"], _join(where, "contact")),
-            stick=_bool(d["stick"], _join(where, "stick")),
-            cone_deg=_float(d["cone_deg"], _join(where, "cone_deg")),
-            support=_bool(d["support"], _join(where, "support")),
-            filtered=_bool(d["filtered"], _join(where, "filtered")),
-            keep_face=_bool(d.get("keep_face", False), _join(where, "keep_face")),
-        )
-
-
-@dataclass(frozen=True)
-class JointGoalRecord:
-    """A scalar joint that must end at `value` within `tol` [m or rad]."""
-
-    joint: str
-    qposadr: int
-    value: float
-    tol: float
-    angle: bool  # a hinge angle: the error is wrapped to [-pi, pi]
-
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON object of this goal part."""
-        return {
-            "joint": str(self.joint),
-            "qposadr": int(self.qposadr),
-            "value": float(self.value),
-            "tol": float(self.tol),
-            "angle": bool(self.angle),
-        }
-
-    @classmethod
-    def from_dict(cls, d: Any, where: str = "goal.joints[0]") -> Self:
-        """Read a joint goal; raises PlanError naming the offending key."""
-        d = _object(d, where, ("joint", "qposadr", "value", "tol", "angle"))
-        return cls(
-            joint=_str(d["joint"], _join(where, "joint")),
-            qposadr=_int(d["qposadr"], _join(where, "qposadr")),
-            value=_float(d["value"], _join(where, "value")),
-            tol=_float(d["tol"], _join(where, "tol")),
-            angle=_bool(d["angle"], _join(where, "angle")),
-        )
-
-
-@dataclass(frozen=True)
-class SE2GoalRecord:
-    """A planar pose (x [m], y [m], yaw [rad]) given by three scalar joints."""
-
-    joints: list[str]  # names of the x, y and yaw joints
-    qposadr: list[int]  # their qpos addresses
-    x: float
-    y: float
-    yaw: float
-    pos_tol: float  # [m], on hypot(dx, dy)
-    yaw_tol: float  # [rad], on the wrapped yaw error
-
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON object of this goal part."""
-        return {
-            "joints": [str(j) for j in self.joints],
-            "qposadr": [int(a) for a in self.qposadr],
-            "x": float(self.x),
-            "y": float(self.y),
-            "yaw": float(self.yaw),
-            "pos_tol": float(self.pos_tol),
-            "yaw_tol": float(self.yaw_tol),
-        }
-
-    @classmethod
-    def from_dict(cls, d: Any, where: str = "goal.se2") -> Self:
-        """Read an SE(2) goal; raises PlanError naming the offending key."""
-        d = _object(d, where, ("joints", "qposadr", "x", "y", "yaw", "pos_tol", "yaw_tol"))
-        return cls(
-            joints=_strs(d["joints"], _join(where, "joints"), 3),
-            qposadr=_ints(d["qposadr"], _join(where, "qposadr"), 3),
-            x=_float(d["x"], _join(where, "x")),
-            y=_float(d["y"], _join(where, "y")),
-            yaw=_float(d["yaw"], _join(where, "yaw")),
-            pos_tol=_float(d["pos_tol"], _join(where, "pos_tol")),
-            yaw_tol=_float(d["yaw_tol"], _join(where, "yaw_tol")),
-        )
-
-
-@dataclass(frozen=True)
-class BallGoalRecord:
-    """An orientation of a ball joint: target quaternion (w, x, y, z), tolerance [rad]."""
-
-    joint: str
-    qposadr: int
-    quat: list[float]
-    tol: float  # on the rotation angle between the joint's quaternion and `quat`
-
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON object of this goal part."""
-        return {
-            "joint": str(self.joint),
-            "qposadr": int(self.qposadr),
-            "quat": [float(v) for v in self.quat],
-            "tol": float(self.tol),
-        }
-
-    @classmethod
-    def from_dict(cls, d: Any, where: str = "goal.ball") -> Self:
-        """Read a ball goal; raises PlanError naming the offending key."""
-        d = _object(d, where, ("joint", "qposadr", "quat", "tol"))
-        return cls(
-            joint=_str(d["joint"], _join(where, "joint")),
-            qposadr=_int(d["qposadr"], _join(where, "qposadr")),
-            quat=_floats(d["quat"], _join(where, "quat"), 4),
-            tol=_float(d["tol"], _join(where, "tol")),
-        )
-
-
-@dataclass(frozen=True)
-class GoalRecord:
-    """The goal; every part present must hold at the last waypoint of a solved plan."""
-
-    joints: list[JointGoalRecord] = field(default_factory=list)
-    se2: SE2GoalRecord | None = None
-    ball: BallGoalRecord | None = None
-    active: list[str] = field(default_factory=list)  # pair names that must be active
-
-    @classmethod
-    def from_spec(cls, goal: GoalSpec, pairs: Sequence[PairSpec]) -> Self:
-        """The record of a resolved scene goal (`goal.active` indexes `pairs`)."""
-        se2 = None
-        if goal.se2 is not None:
-            names, adrs, x, y, yaw, pos_tol, yaw_tol = goal.se2
-            se2 = SE2GoalRecord(
-                joints=list(names),
-                qposadr=[int(a) for a in adrs],
-                x=float(x),
-                y=float(y),
-                yaw=float(yaw),
-                pos_tol=float(pos_tol),
-                yaw_tol=float(yaw_tol),
-            )
-        ball = None
-        if goal.ball is not None:
-            name, adr, quat, tol = goal.ball
-            ball = BallGoalRecord(
-                joint=name, qposadr=int(adr), quat=[float(v) for v in quat], tol=float(tol)
-            )
-        return cls(
-            joints=[
-                JointGoalRecord(
-                    joint=j, qposadr=int(a), value=float(v), tol=float(t), angle=bool(ang)
-                )
-                for j, a, v, t, ang in goal.joints
-            ],
-            se2=se2,
-            ball=ball,
-            active=[pairs[i].name for i in goal.active],
-        )
-
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON object of the goal (absent parts as null)."""
-        return {
-            "joints": [j.to_dict() for j in self.joints],
-            "se2": None if self.se2 is None else self.se2.to_dict(),
-            "ball": None if self.ball is None else self.ball.to_dict(),
-            "active": [str(a) for a in self.active],
-        }
-
-    @classmethod
-    def from_dict(cls, d: Any, where: str = "goal") -> Self:
-        """Read a goal; raises PlanError naming the offending key."""
-        d = _object(d, where, ("joints", "se2", "ball", "active"))
-        jw = _join(where, "joints")
-        return cls(
-            joints=[
-                JointGoalRecord.from_dict(j, f"{jw}[{i}]")
-                for i, j in enumerate(_list(d["joints"], jw))
-            ],
-            se2=None if d["se2"] is None else SE2GoalRecord.from_dict(d["se2"], f"{where}.se2"),
-            ball=(
-                None if d["ball"] is None else BallGoalRecord.from_dict(d["ball"], f"{where}.ball")
-            ),
-            active=_strs(d["active"], _join(where, "active")),
-        )
-
-
-@dataclass(frozen=True)
-class Stats:
-    """What the search did. Counts are over the returned path unless said otherwise.
-
-    Only what the seed determines is here; the planning time, a wall-clock measurement,
-    is not (it is `PlanResult.stats.planning_time_s`), so a plan file is reproducible.
-    """
-
-    makes: int = 0  # contacts made along the path (sum of |A_k minus A_k-1|)
-    breaks: int = 0  # contacts broken along the path (sum of |A_k-1 minus A_k|)
-    nodes: int = 0  # nodes of the tree
-    path_length: float = 0.0  # sum of geodesic steps in the ambient metric
-    strata_visited: int = 0  # distinct active sets among the tree's nodes
-    extensions: int = 0  # extension attempts of the search
-    rejected_projections: int = 0  # projections that did not converge or passed through
-    goal_distance: float = 0.0  # goal error of the last waypoint; 0 when solved
-
-    _KEYS = (
-        "makes", "breaks", "nodes", "path_length", "strata_visited", "extensions",
-        "rejected_projections", "goal_distance",
-    )  # fmt: skip
-    _KEYS_1 = ("planning_time_s", *_KEYS)  # the stats of a stratcli-plan/1 file
-    _INTS = frozenset(
-        ("makes", "breaks", "nodes", "strata_visited", "extensions", "rejected_projections")
-    )
-
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON object of the stats."""
-        return {
-            k: int(getattr(self, k)) if k in self._INTS else float(getattr(self, k))
-            for k in self._KEYS
-        }
-
-    @classmethod
-    def from_dict(cls, d: Any, where: str = "stats", *, version: str = PLAN_FORMAT) -> Self:
-        """Read the stats of a plan of format `version`; raises PlanError naming the offending key.
-
-        A stratcli-plan/1 object must hold `planning_time_s` too; its value is checked
-        and dropped.
-        """
-        if version == _FORMAT_1:
-            d = _object(d, where, cls._KEYS_1)
-            _float(d["planning_time_s"], _join(where, "planning_time_s"))
-        else:
-            d = _object(d, where, cls._KEYS)
-        values: dict[str, Any] = {
-            k: (_int if k in cls._INTS else _float)(d[k], _join(where, k)) for k in cls._KEYS
-        }
-        return cls(**values)
-
-
-@dataclass(frozen=True, kw_only=True)
-class Plan:
-    """A planning result as saved: enough to re-check it against its model file alone.
-
-    Attributes:
-        format: Format version, always `PLAN_FORMAT` (a stratcli-plan/1 file reads as a
-            plan of this version: all it loses is the planning time).
-        task: Path of the task YAML, relative to the plan file's directory (posix).
-        task_name: The task's name.
-        model: Path of the standalone MJCF, relative to the plan file's directory (posix).
-        seed: Random seed of the search.
-        solved: True when the last waypoint satisfies the goal.
-        status: "solved", "time_limit", "node_limit" or "failed".
-        message: One sentence saying why the search stopped.
-        stats: What the search did.
-        passive_joints: Names of the joints no actuator reaches (the object's).
-        locked_joints: Joints held at a fixed value throughout [m or rad].
-        min_contacts: Support pairs that must be active while passive coordinates move.
-        contact_tol: A pair whose gap is at most this is active [m].
-        pairs: Every body pair of the task, in pair order.
-        goal: The goal.
-        waypoints: The hybrid path, start first.
-    """
-
-    format: str = PLAN_FORMAT
-    task: str
-    task_name: str
-    model: str
-    seed: int
-    solved: bool
-    status: str
-    message: str
-    stats: Stats
-    passive_joints: list[str]
-    locked_joints: dict[str, float]
-    min_contacts: int
-    contact_tol: float
-    pairs: list[PairRecord]
-    goal: GoalRecord
-    waypoints: list[Waypoint]
-
-    _KEYS = (
-        "format", "task", "task_name", "model", "seed", "solved", "status", "message",
-        "stats", "passive_joints", "locked_joints", "min_contacts", "contact_tol", "pairs",
-        "goal", "waypoints",
-    )  # fmt: skip
-
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON object of the plan, keys in a fixed order."""
-        return {
-            "format": str(self.format),
-            "task": str(self.task),
-            "task_name": str(self.task_name),
-            "model": str(self.model),
-            "seed": int(self.seed),
-            "solved": bool(self.solved),
-            "status": str(self.status),
-            "message": str(self.message),
-            "stats": self.stats.to_dict(),
-            "passive_joints": [str(j) for j in self.passive_joints],
-            "locked_joints": {
-                str(k): float(self.locked_joints[k]) for k in sorted(self.locked_joints)
-            },
-            "min_contacts": int(self.min_contacts),
-            "contact_tol": float(self.contact_tol),
-            "pairs": [p.to_dict() for p in self.pairs],
-            "goal": self.goal.to_dict(),
-            "waypoints": [w.to_dict() for w in self.waypoints],
-        }
-
-    @classmethod
-    def from_dict(cls, d: Any) -> Self:
-        """Read a plan; raises PlanError naming the offending key.
-
-        The format version is checked before anything else, so a plan of another version
-        is reported as such rather than as a list of missing keys. A stratcli-plan/1 plan
-        reads as a plan of `PLAN_FORMAT`; saving it again writes the current version.
-        """
-        if isinstance(d, Mapping) and "format" in d and d["format"] not in READABLE_FORMATS:
-            raise PlanError(
-                f"its format is {d['format']!r}, this stratcli reads {PLAN_FORMAT!r} "
-                f"(and the older {_FORMAT_1!r})"
-            )
-        d = _object(d, "", cls._KEYS)
-        version = _str(d["format"], "format")
-        locked = d["locked_joints"]
-        if not isinstance(locked, Mapping):
-            raise PlanError(f"'locked_joints' must be an object, got {type(locked).__name__}")
-        return cls(
-            format=PLAN_FORMAT,
-            task=_str(d["task"], "task"),
-            task_name=_str(d["task_name"], "task_name"),
-            model=_str(d["model"], "model"),
-            seed=_int(d["seed"], "seed"),
-            solved=_bool(d["solved"], "solved"),
-            status=_str(d["status"], "status"),
-            message=_str(d["message"], "message"),
-            stats=Stats.from_dict(d["stats"], version=version),
-            passive_joints=_strs(d["passive_joints"], "passive_joints"),
-            locked_joints={str(k): _float(v, f"locked_joints.{k}") for k, v in locked.items()},
-            min_contacts=_int(d["min_contacts"], "min_contacts"),
-            contact_tol=_float(d["contact_tol"], "contact_tol"),
-            pairs=[
-                PairRecord.from_dict(p, f"pairs[{i}]")
-                for i, p in enumerate(_list(d["pairs"], "pairs"))
-            ],
-            goal=GoalRecord.from_dict(d["goal"]),
-            waypoints=[
-                Waypoint.from_dict(w, f"waypoints[{i}]")
-                for i, w in enumerate(_list(d["waypoints"], "waypoints"))
-            ],
-        )
-
-
 # --- files ----------------------------------------------------------------------------------
 
 
@@ -624,6 +67,7 @@ def dumps_plan(plan: Plan) -> str:
     Non-finite floats are written as `NaN`/`Infinity` (Python's JSON dialect) so a broken
     plan can still be saved and then rejected by `strat check`.
     """
+    # The json module writes the text, not pydantic: its float repr and layout are the format.
     return json.dumps(plan.to_dict(), indent=1, ensure_ascii=False) + "\n"
 
 
@@ -779,15 +223,23 @@ def load_plan(path: str | os.PathLike[str]) -> Plan:
     except (OSError, UnicodeDecodeError) as e:
         raise PlanError(f"Cannot read plan file {plan_path}: {e}.") from None
     try:
-        data = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise PlanError(
-            f"Plan file {plan_path} is not valid JSON ({e.msg} at line {e.lineno}, column "
-            f"{e.colno}); it may be truncated. Plan the task again to rewrite it."
-        ) from None
+        return Plan.from_json(text)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        if first["type"] == "json_invalid":
+            raise PlanError(
+                f"Plan file {plan_path} is not valid JSON ({first['ctx']['error']}); it may be "
+                "truncated. Plan the task again to rewrite it."
+            ) from None
+        problem = describe(exc)
+    raise PlanError(f"Plan file {plan_path} is not a readable {_version(text)} plan: {problem}.")
+
+
+def _version(text: str) -> str:
+    """The format a plan file's text claims, if it is one this stratcli reads (for messages)."""
     try:
-        return Plan.from_dict(data)
-    except PlanError as e:
-        version = data.get("format") if isinstance(data, dict) else None
-        version = version if version in READABLE_FORMATS else PLAN_FORMAT
-        raise PlanError(f"Plan file {plan_path} is not a readable {version} plan: {e}.") from None
+        data = json.loads(text)
+    except ValueError:
+        return PLAN_FORMAT
+    version = data.get("format") if isinstance(data, dict) else None
+    return version if version in READABLE_FORMATS else PLAN_FORMAT

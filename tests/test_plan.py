@@ -6,10 +6,12 @@ import dataclasses
 import json
 import os
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
 import pytest
+from pydantic import ValidationError
 
 from stratcli.errors import PlanError, StratError
 from stratcli.fileio import (
@@ -129,7 +131,7 @@ def test_serialisation_is_deterministic_and_ordered() -> None:
     text = dumps_plan(plan)
     assert dumps_plan(other) == text
     data = json.loads(text)
-    assert list(data) == list(Plan._KEYS)
+    assert list(data) == [f.name for f in dataclasses.fields(Plan)]
     assert data["format"] == PLAN_FORMAT
     assert list(data["locked_joints"]) == ["finger", "z"]
     assert data["stats"]["path_length"] == 0.1 + 0.2
@@ -320,6 +322,118 @@ def test_wrong_type_and_unknown_key_are_named(tmp_path: Path) -> None:
     path.write_text("[1, 2]")
     with pytest.raises(PlanError, match=r"must be an object, got list"):
         load_plan(path)
+
+
+DELETE = object()  # a value for `_edit`: remove the key
+
+
+def _edit(data: dict[str, Any], path: list[str | int], value: object) -> None:
+    """Set the key at `path` in a plan's JSON object to `value` (remove it for DELETE)."""
+    *parents, last = path
+    node: Any = data
+    for key in parents:
+        node = node[key]
+    if value is DELETE:
+        del node[last]
+    else:
+        node[last] = value
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "problem"),
+    [
+        (["stats", "nodes"], DELETE, "missing key 'stats.nodes'"),  # a default is no excuse
+        (["pairs", 0, "stick"], DELETE, "missing key 'pairs[0].stick'"),
+        (["format"], DELETE, "missing key 'format'"),
+        (["seed"], 3.0, "'seed' must be an integer, got 3.0"),
+        (["seed"], True, "'seed' must be an integer, got True"),
+        (["contact_tol"], "1e-3", "'contact_tol' must be a number, got '1e-3'"),
+        (["task"], 7, "'task' must be a string, got 7"),
+        (["locked_joints", "z"], None, "'locked_joints.z' must be a number, got None"),
+        (["waypoints"], {}, "'waypoints' must be a list, got dict"),
+        (["goal", "se2"], [], "'goal.se2' must be an object, got list"),
+        (["goal", "se2", "qposadr"], [2, 3], "'goal.se2.qposadr' must have 3 entries, got 2"),
+        (["goal", "ball", "quat"], [1.0], "'goal.ball.quat' must have 4 entries, got 1"),
+        (["pairs", 0, "geom_ids2"], [2], "'pairs[0].geom_ids2' must have 2 entries, got 1"),
+        (
+            ["waypoints", 1, "anchors", "push", 1],
+            [0.0],
+            "'waypoints[1].anchors.push[1]' must have 3 entries, got 1",
+        ),
+    ],
+)
+def test_each_problem_names_its_key(
+    tmp_path: Path, path: list[str | int], value: object, problem: str
+) -> None:
+    data = full_plan().to_dict()
+    _edit(data, path, value)
+    plan_file = tmp_path / "plan.json"
+    plan_file.write_text(json.dumps(data))
+    with pytest.raises(PlanError) as info:
+        load_plan(plan_file)
+    assert str(info.value) == (
+        f"Plan file {plan_file} is not a readable stratcli-plan/2 plan: {problem}."
+    )
+
+
+def test_a_format_1_planning_time_must_be_a_number(tmp_path: Path) -> None:
+    data = full_plan().to_dict()
+    data["format"] = "stratcli-plan/1"
+    data["stats"]["planning_time_s"] = "fast"
+    path = tmp_path / "old.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(
+        PlanError, match=r"stratcli-plan/1 plan: 'stats\.planning_time_s' must be a"
+    ):
+        load_plan(path)
+
+
+def test_many_problems_are_counted_not_listed(tmp_path: Path) -> None:
+    data = full_plan().to_dict()
+    data["waypoints"] = [{**w, "qpos": "x"} for w in data["waypoints"] * 3]
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(PlanError) as info:
+        load_plan(path)
+    message = str(info.value)
+    assert message.endswith("'waypoints[2].qpos' must be a list, got str; and 3 more."), message
+
+
+def test_records_coerce_numpy_values_when_built() -> None:
+    wp = Waypoint(qpos=np.array([0.5, 1.0]), active=(), move="start")  # type: ignore[arg-type]
+    assert wp.qpos == [0.5, 1.0] and type(wp.qpos[0]) is float and wp.active == []
+    assert Stats(nodes=np.int64(4)).to_dict()["nodes"] == 4  # type: ignore[arg-type]
+    spec = PairSpec(
+        name="p",
+        body1="a",
+        body2="b",
+        body1_id=1,
+        body2_id=2,
+        geoms1=("g",),
+        geoms2=(),
+        geom_ids1=(np.int64(3),),  # type: ignore[arg-type]
+        geom_ids2=(),
+        contact=True,
+        cone_deg=45,
+    )
+    assert type(PairRecord.from_spec(spec).cone_deg) is float  # written 45.0, not 45
+    with pytest.raises(ValidationError):
+        Waypoint(qpos=[0.0], active=[], move="start", nodes=1)  # type: ignore[call-arg]
+
+
+# Every plan the repository ships: loading one and writing it again gives the same bytes.
+REPO = Path(__file__).resolve().parents[1]
+SHIPPED_PLANS = sorted(REPO.glob("results/**/plans/*.json"))
+
+
+def test_every_shipped_plan_file_round_trips_byte_for_byte() -> None:
+    assert len(SHIPPED_PLANS) >= 100, "results/ should hold the benched plans"
+    changed = [
+        p.relative_to(REPO).as_posix()
+        for p in SHIPPED_PLANS
+        if dumps_plan(load_plan(p)).encode() != p.read_bytes()
+    ]
+    assert changed == []
 
 
 # --- fileio -------------------------------------------------------------------------------
