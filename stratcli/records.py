@@ -57,11 +57,11 @@ STATUSES = ("solved", "time_limit", "node_limit", "failed")
 # extra="forbid": a constructor given an unknown keyword refuses it, as a dataclass does.
 _CONFIG = ConfigDict(extra="forbid")
 
-Point = Annotated[list[float], Field(min_length=3, max_length=3)]
-Anchor = Annotated[list[Point], Field(min_length=2, max_length=2)]  # [l1, l2]
-Triple = Annotated[list[str], Field(min_length=3, max_length=3)]
-Addresses = Annotated[list[int], Field(min_length=3, max_length=3)]
-Quaternion = Annotated[list[float], Field(min_length=4, max_length=4)]
+_Point = Annotated[list[float], Field(min_length=3, max_length=3)]
+_Anchor = Annotated[list[_Point], Field(min_length=2, max_length=2)]  # [l1, l2]
+_Triple = Annotated[list[str], Field(min_length=3, max_length=3)]
+_Addresses = Annotated[list[int], Field(min_length=3, max_length=3)]
+_Quaternion = Annotated[list[float], Field(min_length=4, max_length=4)]
 
 
 def _fault(kind: str, *key: str, **ctx: Any) -> PydanticCustomError:
@@ -112,6 +112,8 @@ class _Record:
         Raises:
             ValidationError: the text is not JSON, or not this record (see `describe`).
         """
+        # From the text, not from parsed JSON: in strict mode pydantic takes a dataclass from a
+        # JSON object but from Python only as an instance.
         record: Self = _adapter(cls).validate_json(text, strict=True)
         return record
 
@@ -142,10 +144,10 @@ class Waypoint(_Record):
     qpos: list[float]
     active: list[str]
     move: str
-    anchors: dict[str, Anchor] = field(default_factory=dict)
+    anchors: dict[str, _Anchor] = field(default_factory=dict)
 
     @field_serializer("anchors")
-    def _anchors_sorted(self, anchors: dict[str, Anchor]) -> dict[str, Anchor]:
+    def _anchors_sorted(self, anchors: dict[str, _Anchor]) -> dict[str, _Anchor]:
         return _sorted(anchors)
 
 
@@ -228,8 +230,8 @@ class JointGoalRecord(_Record):
 class SE2GoalRecord(_Record):
     """A planar pose (x [m], y [m], yaw [rad]) given by three scalar joints."""
 
-    joints: Triple  # names of the x, y and yaw joints
-    qposadr: Addresses  # their qpos addresses
+    joints: _Triple  # names of the x, y and yaw joints
+    qposadr: _Addresses  # their qpos addresses
     x: float
     y: float
     yaw: float
@@ -243,7 +245,7 @@ class BallGoalRecord(_Record):
 
     joint: str
     qposadr: int
-    quat: Quaternion
+    quat: _Quaternion
     tol: float  # on the rotation angle between the joint's quaternion and `quat`
 
 
