@@ -38,6 +38,24 @@ def kinematics(
     return d
 
 
+def touch_normal(
+    model: mujoco.MjModel, data: mujoco.MjData, g1: int, g2: int, h: float = 1e-6
+) -> np.ndarray:
+    """Normal at an exact touch of geoms g1 and g2: minus the gradient of their distance
+    with respect to translating g1, by central differences (`data`'s geom poses restored)."""
+    m, d = model, data
+    saved = d.geom_xpos[g1].copy()
+    grad = np.zeros(3)
+    for ax in range(3):
+        for sgn in (1.0, -1.0):
+            d.geom_xpos[g1] = saved
+            d.geom_xpos[g1, ax] += sgn * h
+            grad[ax] += sgn * mujoco.mj_geomDistance(m, d, g1, g2, np.inf, None)
+    d.geom_xpos[g1] = saved
+    nrm = float(np.linalg.norm(grad))
+    return -grad / nrm if nrm > 0 else np.array([0.0, 0.0, 1.0])
+
+
 class Geometry:
     """Signed distances, witness points and gradients for a fixed list of body pairs.
 
@@ -361,7 +379,7 @@ class Geometry:
 
         The normal is sign(phi) (p2 - p1) / |p2 - p1|: the difference flips in
         penetration and the sign puts it back. When the points coincide (an exact touch)
-        it is the distance's gradient under translating geom 1 (`_touch_normal`), a
+        it is the distance's gradient under translating geom 1 (`touch_normal`), a
         function of the configuration alone, as `strat check` defines it.
         """
         k = self.argmin(i)
@@ -383,24 +401,8 @@ class Geometry:
         if nrm > 1e-9:
             n = diff / nrm if self.phi_gp[k] >= 0 else -diff / nrm
         else:
-            n = self._touch_normal(k)
+            n = touch_normal(self.model, self.data, self._g1_list[k], self._g2_list[k])
         return p1.copy(), p2.copy(), n
-
-    def _touch_normal(self, k: int, h: float = 1e-6) -> np.ndarray:
-        """Normal at an exact touch with no earlier normal: minus the gradient of the
-        distance with respect to translating geom 1, by central differences."""
-        m, d = self.model, self.data
-        g1, g2 = self._g1_list[k], self._g2_list[k]
-        saved = d.geom_xpos[g1].copy()
-        grad = np.zeros(3)
-        for ax in range(3):
-            for sgn in (1.0, -1.0):
-                d.geom_xpos[g1] = saved
-                d.geom_xpos[g1, ax] += sgn * h
-                grad[ax] += sgn * mujoco.mj_geomDistance(m, d, g1, g2, np.inf, None)
-        d.geom_xpos[g1] = saved
-        nrm = float(np.linalg.norm(grad))
-        return -grad / nrm if nrm > 0 else np.array([0.0, 0.0, 1.0])
 
     def point_jacobian(
         self, body: int, point: np.ndarray, out: np.ndarray | None = None

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 from stratcli.errors import StratError
 from stratcli.fileio import atomic_write_bytes
 from stratcli.plan import Plan, load_plan
+from stratcli.walk import walk_steps
 
 if TYPE_CHECKING:  # report re-exports this module's names, so it is imported for types only
     from stratcli.report import Row
@@ -68,21 +69,24 @@ class Walk:
 
 
 def walk_of(plan: Plan) -> Walk:
-    """The walk over strata of a plan: |A| and the make/break events against path length."""
-    length, active, made, broken = [], [], [], []
+    """The walk over strata of a plan: |A| and the make/break events (`walk_steps`)
+    against path length."""
+    length, active = [], []
     total = 0.0
     prev_q: list[float] | None = None
-    prev_a: set[str] = set()
-    for k, wp in enumerate(plan.waypoints):
-        a = set(wp.active)
+    for wp in plan.waypoints:
         if prev_q is not None:
             total += sum((x - y) ** 2 for x, y in zip(wp.qpos, prev_q, strict=False)) ** 0.5
         length.append(total)
-        active.append(len(a))
-        made.append(len(a - prev_a) if k else 0)
-        broken.append(len(prev_a - a) if k else 0)
-        prev_q, prev_a = wp.qpos, a
-    return Walk(length=length, active=active, made=made, broken=broken)
+        active.append(len(set(wp.active)))
+        prev_q = wp.qpos
+    events = walk_steps([wp.active for wp in plan.waypoints])
+    return Walk(
+        length=length,
+        active=active,
+        made=[m for m, _ in events],
+        broken=[b for _, b in events],
+    )
 
 
 def _pyplot():  # type: ignore[no-untyped-def]

@@ -19,7 +19,7 @@ from stratcli.projection import Projector
 from stratcli.stratum import Anchor, pin_rows, stack_rows, tangent_projector
 from stratcli.topology import Topology
 from stratcli.tree import Segment, State, Waypoint
-from stratcli.within import Geodesic
+from stratcli.within import Refiner
 
 __all__ = ["Moves"]
 
@@ -34,7 +34,7 @@ class Moves:
         metric: its metric.
         proj: the space's projector.
         faces: the faces kept by held contacts.
-        geodesic: the move within a stratum (its step refinement).
+        refiner: the step refinement the move within a stratum uses too.
         label: the state of a configuration with its active set evaluated.
         cfg: the planner's settings.
     """
@@ -45,12 +45,12 @@ class Moves:
         metric: Metric,
         proj: Projector,
         faces: KeptFaces,
-        geodesic: Geodesic,
+        refiner: Refiner,
         label: Callable[[np.ndarray], State],
         cfg: PlannerConfig,
     ):
         self.topo, self.metric, self.proj, self.faces = topo, metric, proj, faces
-        self.geodesic, self.label, self.cfg = geodesic, label, cfg
+        self.refiner, self.label, self.cfg = refiner, label, cfg
         self.geo = proj.geo
         self.nv = topo.nv
         self.robot_cols = topo.robot_cols
@@ -158,7 +158,7 @@ class Moves:
             )
             if not pr.converged:
                 return Segment(tuple(wps), "projection")
-            mids = self.geodesic.refine(q, pr.q, phi, rest, anchors, cols, release=pair)
+            mids = self.refiner.refine(q, pr.q, phi, rest, anchors, cols, release=pair)
             if mids is None:
                 return Segment(tuple(wps), "midpoint")
             # each midpoint labelled by its own gap; a contact that touches again once it

@@ -197,66 +197,17 @@ class Projector:
         bound's slack left to `strat check`'s continuous sweep. Pairs already past their
         surface at an end are the caller's to judge. The pieces are evaluated for the
         geom pairs in doubt alone (`Geometry.geom_gaps_at`), leaving the geometry at q1."""
-        geo = self.geo
-        apart = self.apart if apart is None else apart
-        floor = np.where(apart, 0.0, -0.6 * self.contact_tol)
-        clear = (phi0 > floor) & (phi1 > floor)
-        watch = ~held & clear
-        dq = geo.difference(q0, q1)
-        none = np.zeros(len(phi0), dtype=bool)
-        if self.levers is None:  # no bound: the midpoint alone
-            pairs = np.flatnonzero(clear)
-            gps, owner = geo.geom_pair_of(pairs)
-            bad = geo.geom_gaps_at(geo.integrate(q0, 0.5 * dq), gps) <= floor[pairs[owner]]
-            out = none.copy()
-            out[pairs[owner[bad]]] = True
-            return out
-        rate = self.levers @ np.abs(dq)
-        doubt = np.flatnonzero(watch & (0.5 * (phi0 + phi1 - rate) <= floor))
-        if len(doubt):
-            # down to the geom pairs: the geometry is at q1 (the caller evaluated it), so
-            # its per-geom-pair gaps there are known; at q0 the pair's gap bounds them all
-            gps, owner = geo.geom_pair_of(doubt)
-            pair = doubt[owner]
-            pa, pb, r, f = phi0[pair], geo.phi_gp[gps], rate[pair], floor[pair]
-            keep = 0.5 * (pa + pb - r) <= f
-            gps, pair, pa, pb, r, f = gps[keep], pair[keep], pa[keep], pb[keep], r[keep], f[keep]
-            # a piece carries only the geom pairs still in doubt on it
-            stack = [(0.0, 1.0, np.arange(len(gps)), pa, pb, 0)]
-            while stack:
-                a, b, idx, ga, gb, depth = stack.pop()
-                need = 0.5 * (ga + gb - r[idx] * (b - a)) <= f[idx]
-                if not need.any():
-                    continue
-                idx, ga, gb = idx[need], ga[need], gb[need]
-                if depth == _SWEEP_DEPTH:
-                    out = none.copy()
-                    out[pair[idx]] = True
-                    return out
-                mid = 0.5 * (a + b)
-                gm = geo.geom_gaps_at(geo.integrate(q0, mid * dq), gps[idx])
-                bad = gm <= f[idx]
-                if bad.any():
-                    out = none.copy()
-                    out[pair[idx[bad]]] = True
-                    return out
-                stack.append((mid, b, idx, gm, gb, depth + 1))
-                stack.append((a, mid, idx, ga, gm, depth + 1))
-        held_clear = np.flatnonzero(held & clear & (rate > 0.0))
-        if len(held_clear):
-            gps, owner = geo.geom_pair_of(held_clear)
-            pair = held_clear[owner]
-            # only the geom pairs the bound leaves in doubt (a held contact's own, not the
-            # hand's far boxes) are sampled
-            keep = 0.5 * (phi0[pair] + geo.phi_gp[gps] - rate[pair]) <= floor[pair]
-            gps, pair = gps[keep], pair[keep]
-            for t in _HELD_SAMPLES if len(gps) else ():
-                bad = geo.geom_gaps_at(geo.integrate(q0, t * dq), gps) <= floor[pair]
-                if bad.any():
-                    out = none.copy()
-                    out[pair[bad]] = True
-                    return out
-        return none
+        return crossings(
+            self.geo,
+            self.levers,
+            self.contact_tol,
+            self.apart if apart is None else apart,
+            q0,
+            phi0,
+            q1,
+            phi1,
+            held,
+        )
 
     def segment_clear(
         self, q0: np.ndarray, q1: np.ndarray, phi0: np.ndarray, held: Sequence[int]
@@ -452,3 +403,76 @@ class Projector:
         self.rejected += 1
         self.faults[reason] = self.faults.get(reason, 0) + 1
         return Projection(q, False, it, residual, tuple(sorted(active)), anchors, (), reason)
+
+
+def crossings(
+    geo: Geometry,
+    levers: np.ndarray | None,
+    contact_tol: float,
+    apart: np.ndarray,
+    q0: np.ndarray,
+    phi0: np.ndarray,
+    q1: np.ndarray,
+    phi1: np.ndarray,
+    held: np.ndarray,
+) -> np.ndarray:
+    """`Projector.crossings` on a geometry and a lever bound (None: the midpoint alone);
+    `apart` marks the pairs that must stay apart."""
+    floor = np.where(apart, 0.0, -0.6 * contact_tol)
+    clear = (phi0 > floor) & (phi1 > floor)
+    watch = ~held & clear
+    dq = geo.difference(q0, q1)
+    none = np.zeros(len(phi0), dtype=bool)
+    if levers is None:  # no bound: the midpoint alone
+        pairs = np.flatnonzero(clear)
+        gps, owner = geo.geom_pair_of(pairs)
+        bad = geo.geom_gaps_at(geo.integrate(q0, 0.5 * dq), gps) <= floor[pairs[owner]]
+        out = none.copy()
+        out[pairs[owner[bad]]] = True
+        return out
+    rate = levers @ np.abs(dq)
+    doubt = np.flatnonzero(watch & (0.5 * (phi0 + phi1 - rate) <= floor))
+    if len(doubt):
+        # down to the geom pairs: the geometry is at q1 (the caller evaluated it), so
+        # its per-geom-pair gaps there are known; at q0 the pair's gap bounds them all
+        gps, owner = geo.geom_pair_of(doubt)
+        pair = doubt[owner]
+        pa, pb, r, f = phi0[pair], geo.phi_gp[gps], rate[pair], floor[pair]
+        keep = 0.5 * (pa + pb - r) <= f
+        gps, pair, pa, pb, r, f = gps[keep], pair[keep], pa[keep], pb[keep], r[keep], f[keep]
+        # a piece carries only the geom pairs still in doubt on it
+        stack = [(0.0, 1.0, np.arange(len(gps)), pa, pb, 0)]
+        while stack:
+            a, b, idx, ga, gb, depth = stack.pop()
+            need = 0.5 * (ga + gb - r[idx] * (b - a)) <= f[idx]
+            if not need.any():
+                continue
+            idx, ga, gb = idx[need], ga[need], gb[need]
+            if depth == _SWEEP_DEPTH:
+                out = none.copy()
+                out[pair[idx]] = True
+                return out
+            mid = 0.5 * (a + b)
+            gm = geo.geom_gaps_at(geo.integrate(q0, mid * dq), gps[idx])
+            bad = gm <= f[idx]
+            if bad.any():
+                out = none.copy()
+                out[pair[idx[bad]]] = True
+                return out
+            stack.append((mid, b, idx, gm, gb, depth + 1))
+            stack.append((a, mid, idx, ga, gm, depth + 1))
+    held_clear = np.flatnonzero(held & clear & (rate > 0.0))
+    if len(held_clear):
+        gps, owner = geo.geom_pair_of(held_clear)
+        pair = held_clear[owner]
+        # only the geom pairs the bound leaves in doubt (a held contact's own, not the
+        # hand's far boxes) are sampled
+        keep = 0.5 * (phi0[pair] + geo.phi_gp[gps] - rate[pair]) <= floor[pair]
+        gps, pair = gps[keep], pair[keep]
+        for t in _HELD_SAMPLES if len(gps) else ():
+            bad = geo.geom_gaps_at(geo.integrate(q0, t * dq), gps) <= floor[pair]
+            if bad.any():
+                out = none.copy()
+                out[pair[bad]] = True
+                return out
+    return none

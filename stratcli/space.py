@@ -135,7 +135,8 @@ class StratifiedSpace:
         self.push_alignment = self.cones.push_alignment
         self.geodesic = Geodesic(topo, metric, self.proj, self.cones, self.faces, self.goal, cfg)
         self.within = self.geodesic.within
-        self.moves = Moves(topo, metric, self.proj, self.faces, self.geodesic, self.state_at, cfg)
+        self.refiner = self.geodesic.refiner
+        self.moves = Moves(topo, metric, self.proj, self.faces, self.refiner, self.state_at, cfg)
         self.make = self.moves.make
         self.break_contact = self.moves.break_contact
 
@@ -147,7 +148,7 @@ class StratifiedSpace:
     @cfg.setter
     def cfg(self, cfg: PlannerConfig) -> None:
         self._cfg = cfg
-        for part in (self.placement, self.geodesic, self.moves):
+        for part in (self.placement, self.geodesic, self.refiner, self.moves):
             part.cfg = cfg
 
     # ------------------------------------------------------------ the search's work

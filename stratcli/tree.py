@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from stratcli.walk import walk_counts as count_walk
+
 __all__ = ["Anchor", "State", "Waypoint", "End", "Segment", "Tree", "walk_counts"]
 
 
@@ -88,16 +90,8 @@ class Segment:
 
 
 def walk_counts(path: tuple[Waypoint, ...] | list[Waypoint]) -> tuple[int, int, int]:
-    """Contacts made, contacts broken and strata visited along a path, from its labels."""
-    makes = breaks = 0
-    strata = 1 if path else 0
-    for a, b in zip(path, path[1:], strict=False):
-        sa, sb = set(a.state.active), set(b.state.active)
-        makes += len(sb - sa)
-        breaks += len(sa - sb)
-        if sa != sb:
-            strata += 1
-    return makes, breaks, strata
+    """Contacts made, contacts broken and strata visited along a path (`stratcli.walk`)."""
+    return count_walk([wp.state.active for wp in path])
 
 
 def state_key(state: State) -> tuple[object, ...]:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Collection, Hashable, Sequence
 
-__all__ = ["walk_counts"]
+__all__ = ["walk_counts", "walk_steps"]
 
 
 def walk_counts(actives: Sequence[Collection[Hashable]]) -> tuple[int, int, int]:
@@ -36,3 +36,18 @@ def walk_counts(actives: Sequence[Collection[Hashable]]) -> tuple[int, int, int]
                 strata += 1
         previous = current
     return makes, breaks, strata
+
+
+def walk_steps(actives: Sequence[Collection[Hashable]]) -> list[tuple[int, int]]:
+    """Per waypoint, the contacts made and broken on arriving there ((0, 0) at the start):
+    the terms `walk_counts` sums."""
+    out: list[tuple[int, int]] = []
+    previous: set[Hashable] | None = None
+    for active in actives:
+        current = set(active)
+        if previous is None:
+            out.append((0, 0))
+        else:
+            out.append((len(current - previous), len(previous - current)))
+        previous = current
+    return out

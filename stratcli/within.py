@@ -10,21 +10,43 @@ steers by the object's coordinates and the robot follows its held contacts.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from stratcli.cone import Cones
+from stratcli.cone import ConeRow, Cones
 from stratcli.config import PlannerConfig
 from stratcli.faces import KeptFaces
 from stratcli.goal import Goal
 from stratcli.linalg import solve_psd
 from stratcli.metric import Metric, wnorm
-from stratcli.projection import Projector
+from stratcli.projection import Projection, Projector
 from stratcli.stratum import Anchor, stack_rows, tangent_projector
 from stratcli.topology import Topology
-from stratcli.tree import Segment, State, Waypoint
+from stratcli.tree import End, Segment, State, Waypoint
 
-__all__ = ["Geodesic"]
+__all__ = ["Geodesic", "Refiner"]
+
+ConePoint = tuple[int, np.ndarray, np.ndarray, np.ndarray, float]
+
+
+@dataclass(frozen=True)
+class _Walk:
+    """What one move within a stratum holds fixed."""
+
+    target: np.ndarray  # (nq,) what it steers toward
+    active: tuple[int, ...]
+    anchors: tuple[Anchor, ...]
+    cols: np.ndarray  # the tangent columns it moves
+    steer: np.ndarray  # per column, 1 where the direction to the target counts
+    object_free: bool  # whether the object's columns are among them
+    drive_object: bool  # a push: steered by the object alone
+    winv: np.ndarray  # inverse weights of the columns
+    steer_winv: np.ndarray  # ... as the tangent projection weighs them
+    push_winv: np.ndarray | None  # (nv,) the projection's in a push, else its default
+    avoid: np.ndarray | None  # contact pairs that must not close
+    slide_avoid: np.ndarray | None  # contact pairs it slides along near them
+    move: str  # the label of its waypoints
 
 
 class Geodesic:
@@ -51,6 +73,7 @@ class Geodesic:
         cfg: PlannerConfig,
     ):
         self.topo, self.metric, self.proj, self.cones, self.faces = topo, metric, proj, cones, faces
+        self.refiner = Refiner(metric, proj, cfg)
         self.goal, self.cfg = goal, cfg
         self.geo = proj.geo
         self.nv = topo.nv
@@ -92,8 +115,54 @@ class Geodesic:
             glide: (npairs,) bool, contact pairs the segment slides along where it comes
                 near them, as it does along `avoid`'s, but that may close (relabelled).
         """
-        cfg = self.cfg
-        active, anchors = state.active, state.anchors
+        w = self._walk(state, target, object_free, drive_object, avoid, glide)
+        q = state.q.copy()
+        phi = self.proj.evaluate(q)
+        faces = state.faces
+        wps: list[Waypoint] = []
+        dist = self._steer_dist(q, target, drive_object)
+        for _ in range(max_steps):
+            if self.goal.reached(q, w.active) and (
+                wps or not self.goal.reached(state.q, state.active)
+            ):
+                return Segment(tuple(wps), End.GOAL)
+            asked = self._direction(w, q, phi)
+            if isinstance(asked, End):
+                return Segment(tuple(wps), asked)
+            d, cone, points = asked
+            nrm = math.sqrt(float(d @ (d / w.winv)))
+            if nrm < 1e-3 * self.cfg.step:
+                return Segment(tuple(wps), End.REACHED if dist < self.cfg.step else End.STUCK)
+            taken = self._step(w, q, phi, d, nrm, cone, dist)
+            if isinstance(taken, End):
+                return Segment(tuple(wps), taken)
+            pr, q1, new_dist = taken
+            checked = self._pieces(w, q, phi, pr, q1, faces, points)
+            if isinstance(checked, End):
+                return Segment(tuple(wps), checked)
+            mids, mid_faces, faces, phi = checked
+            q, dist = pr.q, new_dist
+            wps.extend(
+                Waypoint(State(qm, w.active, w.anchors, f), w.move)
+                for qm, f in zip(mids, mid_faces, strict=True)
+            )
+            ev = "make" if len(pr.active) > len(w.active) else w.move
+            wps.append(Waypoint(State(q.copy(), pr.active, pr.anchors, faces), ev))
+            if pr.active != w.active:
+                return Segment(tuple(wps), End.CONTACT)
+        return Segment(tuple(wps), End.STEPS)
+
+    def _walk(
+        self,
+        state: State,
+        target: np.ndarray,
+        object_free: bool | None,
+        drive_object: bool,
+        avoid: np.ndarray | None,
+        glide: np.ndarray | None,
+    ) -> _Walk:
+        """What the move holds fixed: its columns, steering and weights."""
+        active = state.active
         cols = self.topo.cols_for(
             active,
             object_free=None
@@ -103,9 +172,7 @@ class Geodesic:
         steer = np.ones(len(cols))
         if drive_object:
             steer = self.topo.is_object_col[cols].astype(float)
-        object_free = len(cols) > len(self.robot_cols)
         winv = 1.0 / self.weights[cols]
-        move = "within" if active else "free"
         # a push keeps the object's motion as asked and lets the robot take up what the
         # contacts require: the object's coordinates weigh far more in that projection
         steer_winv = (
@@ -118,132 +185,168 @@ class Geodesic:
         slide_avoid = avoid
         if glide is not None:
             slide_avoid = glide if avoid is None else glide | avoid
-        q = state.q.copy()
-        phi = self.proj.evaluate(q)
-        faces = state.faces
-        wps: list[Waypoint] = []
-        dist = self._steer_dist(q, target, drive_object)
-        for _ in range(max_steps):
-            if self.goal.reached(q, active) and (
-                wps or not self.goal.reached(state.q, state.active)
-            ):
-                return Segment(tuple(wps), "goal")
-            delta = self.metric.difference(q, target)[cols] * steer
-            rows = stack_rows(self.geo, active, anchors, cols, self.offset)
-            P = tangent_projector(rows.J, steer_winv)
-            if P is None:
-                return Segment(tuple(wps), "licq")
-            cone = self.cones.data(active) if object_free else None
-            points = self.cones.points(cone) if cone else []
-            if not (drive_object and cone):  # a push chooses its own step below
-                d = self._slide(
-                    rows.J, phi, P @ delta, delta, cols, steer_winv, active, slide_avoid
-                )
-            else:
-                # an object motion near the asked one that every contact cone admits and
-                # that slides along the obstacles it touches; the robot follows it
-                d_obj = self.cones.push_direction(cone, delta, cols, phi)
-                if d_obj is None:
-                    return Segment(tuple(wps), "cone")
-                d = P @ d_obj
-                want = d_obj
-                if cfg.push_follows:
-                    # a surface held on the way (the table under the hand) bends the
-                    # followed motion least: the slide projects it, not the object motion
-                    # alone, which would throw the following away near such a surface
-                    d = want = self._follow(d, active, cols, winv)
-                d = self._slide(rows.J, phi, d, want, cols, steer_winv, active, slide_avoid)
-            nrm = math.sqrt(float(d @ (d / winv)))
-            if nrm < 1e-3 * cfg.step:
-                return Segment(tuple(wps), "reached" if dist < cfg.step else "stuck")
-            cap = cfg.step if object_free else self._free_step(phi, d / nrm, cols)
-            if nrm > cap:
-                d *= cap / nrm
-            dq = np.zeros(self.nv)
-            dq[cols] = d
-            # with contacts held the projection below moves the step's end and `_refine`
-            # checks the midpoint of the step as projected: advance's own check of the
-            # unprojected midpoint cost an evaluation for nothing (T-block, fresh seeds
-            # 7930-8025, 30 s, side by side: evaluations 0.939, 90 % bootstrap 0.88-1.00)
-            q1, phi1, reason = self.proj.advance(
-                q, phi, dq, set(active), avoid=avoid, midpoint=not active
+        return _Walk(
+            target=target,
+            active=active,
+            anchors=state.anchors,
+            cols=cols,
+            steer=steer,
+            object_free=len(cols) > len(self.robot_cols),
+            drive_object=drive_object,
+            winv=winv,
+            steer_winv=steer_winv,
+            push_winv=push_winv,
+            avoid=avoid,
+            slide_avoid=slide_avoid,
+            move="within" if active else "free",
+        )
+
+    def _direction(
+        self, w: _Walk, q: np.ndarray, phi: np.ndarray
+    ) -> tuple[np.ndarray, list[ConeRow] | None, list[ConePoint]] | End:
+        """The step asked at q (over `w.cols`, before its cap) with the cone rows and
+        points it is checked against: toward the target within ker J_A, slid along the
+        surfaces that must stay apart; in a push, an object motion every contact cone
+        admits, the robot following it."""
+        delta = self.metric.difference(q, w.target)[w.cols] * w.steer
+        rows = stack_rows(self.geo, w.active, w.anchors, w.cols, self.offset)
+        P = tangent_projector(rows.J, w.steer_winv)
+        if P is None:
+            return End.LICQ
+        cone = self.cones.data(w.active) if w.object_free else None
+        points = self.cones.points(cone) if cone else []
+        if not (w.drive_object and cone):  # a push chooses its own step below
+            d = self._slide(
+                rows.J, phi, P @ delta, delta, w.cols, w.steer_winv, w.active, w.slide_avoid
             )
-            if reason:
-                return Segment(tuple(wps), reason)
-            # the correction back onto the stratum is small: its iterates are not checked
-            # one by one, its end is (labelled, refused in penetration) and the whole
-            # step's midpoint is refined below
-            pr = self.proj.project(
-                q1,
-                active,
-                anchors,
-                cols,
-                step_cap=cfg.step,
-                max_iter=10,
-                phi0=phi1,
-                winv=push_winv,
-                through=True,
-                hold_apart=cfg.hold_apart,
-            )
-            if not pr.converged:
-                return Segment(tuple(wps), "projection")
-            if not self.proj.within_limits(pr.q):
-                return Segment(tuple(wps), "limit")
-            step = self.metric.difference(q, pr.q)
-            if cone is not None and not self.cones.ok(cone, step):
-                return Segment(tuple(wps), "cone")
-            new_dist = self._steer_dist(pr.q, target, drive_object)
-            # progress: a twentieth of the step, or of the object's part of it in a push
-            # (a fingertip's joints turn 0.02 rad while the cube's surface moves a
-            # millimetre: against the whole step every cube push had ended "stuck"); in a
-            # push, of the object's part of the step asked, not of the one `advance` cut
-            # short: against the latter, a push wedging the block on an obstacle went on
-            # for 30 steps of a hundredth of the step each
-            oc = self.object_cols
-            gain = 0.05 * (wnorm(dq[oc], self.weights[oc]) if drive_object else cfg.step)
-            if (new_dist > dist - gain or new_dist >= dist) and pr.active == active:
-                return Segment(tuple(wps), "stuck")
-            # a free step the projection left where advance put it had its midpoint checked
-            mids = (
-                []
-                if not active and np.array_equal(pr.q, q1)
-                else self.refine(q, pr.q, phi, active, anchors, cols, winv=push_winv)
-            )
-            if mids is None:
-                return Segment(tuple(wps), "midpoint")
-            # a contact that keeps its face: checked at the midpoints and the step's end
-            keeps = any(i in self.faces.keep_face for i in (*active, *pr.active))
-            kept: tuple[tuple[int, int], ...] | None = faces
-            mid_faces: list[tuple[tuple[int, int], ...]] = []
-            for qm in mids:
-                if keeps and kept is not None:
-                    self.proj.evaluate(qm)
-                    kept = self.faces.kept(kept, active)
-                if kept is not None:
-                    mid_faces.append(kept)
-            phi = self.proj.evaluate(pr.q)
+            return d, cone, points
+        # an object motion near the asked one that every contact cone admits and that
+        # slides along the obstacles it touches; the robot follows it
+        d_obj = self.cones.push_direction(cone, delta, w.cols, phi)
+        if d_obj is None:
+            return End.CONE
+        d = P @ d_obj
+        want = d_obj
+        if self.cfg.push_follows:
+            # a surface held on the way (the table under the hand) bends the followed
+            # motion least: the slide projects it, not the object motion alone, which
+            # would throw the following away near such a surface
+            d = want = self._follow(d, w.active, w.cols, w.winv)
+        d = self._slide(rows.J, phi, d, want, w.cols, w.steer_winv, w.active, w.slide_avoid)
+        return d, cone, points
+
+    def _step(
+        self,
+        w: _Walk,
+        q: np.ndarray,
+        phi: np.ndarray,
+        d: np.ndarray,
+        nrm: float,
+        cone: list[ConeRow] | None,
+        dist: float,
+    ) -> tuple[Projection, np.ndarray, float] | End:
+        """The step d taken: capped, advanced with its gaps checked, projected back onto
+        the stratum, within limits and cones, and making progress toward the target.
+        The projection, the advanced (unprojected) end and the new distance."""
+        cfg = self.cfg
+        cap = cfg.step if w.object_free else self.refiner.free_step(phi, d / nrm, w.cols)
+        if nrm > cap:
+            d = d * (cap / nrm)
+        dq = np.zeros(self.nv)
+        dq[w.cols] = d
+        # with contacts held the projection below moves the step's end and `refine`
+        # checks the midpoint of the step as projected, so advance checks no midpoint
+        q1, phi1, reason = self.proj.advance(
+            q, phi, dq, set(w.active), avoid=w.avoid, midpoint=not w.active
+        )
+        if reason:
+            return End(reason)
+        # the correction back onto the stratum is small: its iterates are not checked
+        # one by one, its end is (labelled, refused in penetration) and the whole
+        # step's midpoint is refined after
+        pr = self.proj.project(
+            q1,
+            w.active,
+            w.anchors,
+            w.cols,
+            step_cap=cfg.step,
+            max_iter=10,
+            phi0=phi1,
+            winv=w.push_winv,
+            through=True,
+            hold_apart=cfg.hold_apart,
+        )
+        if not pr.converged:
+            return End.PROJECTION
+        if not self.proj.within_limits(pr.q):
+            return End.LIMIT
+        step = self.metric.difference(q, pr.q)
+        if cone is not None and not self.cones.ok(cone, step):
+            return End.CONE
+        new_dist = self._steer_dist(pr.q, w.target, w.drive_object)
+        # progress: a twentieth of the step, or in a push of the object's part of the
+        # step asked (a fingertip's joints turn far more than the cube's surface moves,
+        # and a push cut short by `advance` must not creep on)
+        oc = self.object_cols
+        gain = 0.05 * (wnorm(dq[oc], self.weights[oc]) if w.drive_object else cfg.step)
+        if (new_dist > dist - gain or new_dist >= dist) and pr.active == w.active:
+            return End.STUCK
+        return pr, q1, new_dist
+
+    def _pieces(
+        self,
+        w: _Walk,
+        q: np.ndarray,
+        phi: np.ndarray,
+        pr: Projection,
+        q1: np.ndarray,
+        faces: tuple[tuple[int, int], ...],
+        points: list[ConePoint],
+    ) -> (
+        tuple[
+            list[np.ndarray],
+            list[tuple[tuple[int, int], ...]],
+            tuple[tuple[int, int], ...],
+            np.ndarray,
+        ]
+        | End
+    ):
+        """The step from q to pr.q checked piece by piece: midpoints put in where the
+        straight step is not clear (`refine`), the faces kept at each, and the finite
+        cone on each piece. The midpoints, their faces, the faces at the end and the
+        gaps there; the geometry is left at q where the step is refused."""
+        active = w.active
+        # a free step the projection left where advance put it had its midpoint checked
+        mids = (
+            []
+            if not active and np.array_equal(pr.q, q1)
+            else self.refiner.refine(q, pr.q, phi, active, w.anchors, w.cols, winv=w.push_winv)
+        )
+        if mids is None:
+            return End.MIDPOINT
+        # a contact that keeps its face: checked at the midpoints and the step's end
+        keeps = any(i in self.faces.keep_face for i in (*active, *pr.active))
+        kept: tuple[tuple[int, int], ...] | None = faces
+        mid_faces: list[tuple[tuple[int, int], ...]] = []
+        for qm in mids:
             if keeps and kept is not None:
-                kept = self.faces.kept(kept, pr.active)
-            if kept is None:
-                self.proj.evaluate(q)
-                return Segment(tuple(wps), "face")
-            if points and not self.cones.finite_ok(points):
-                self.proj.evaluate(q)
-                return Segment(tuple(wps), "cone")
-            if points and mids and not self.cones.pieces_in_cones([q, *mids, pr.q], active):
-                self.proj.evaluate(q)
-                return Segment(tuple(wps), "cone")
-            q, dist = pr.q, new_dist
-            ev = "make" if len(pr.active) > len(active) else move
-            wps.extend(
-                Waypoint(State(qm, active, anchors, f), move)
-                for qm, f in zip(mids, mid_faces, strict=True)
-            )
-            faces = kept
-            wps.append(Waypoint(State(q.copy(), pr.active, pr.anchors, faces), ev))
-            if pr.active != active:
-                return Segment(tuple(wps), "contact")
-        return Segment(tuple(wps), "steps")
+                self.proj.evaluate(qm)
+                kept = self.faces.kept(kept, active)
+            if kept is not None:
+                mid_faces.append(kept)
+        phi_end = self.proj.evaluate(pr.q)
+        if keeps and kept is not None:
+            kept = self.faces.kept(kept, pr.active)
+        if kept is None:
+            self.proj.evaluate(q)
+            return End.FACE
+        if points and not self.cones.finite_ok(points):
+            self.proj.evaluate(q)
+            return End.CONE
+        if points and mids and not self.cones.pieces_in_cones([q, *mids, pr.q], active):
+            self.proj.evaluate(q)
+            return End.CONE
+        return mids, mid_faces, kept, phi_end
 
     def _follow(
         self, d: np.ndarray, active: tuple[int, ...], cols: np.ndarray, winv: np.ndarray
@@ -277,71 +380,6 @@ class Geodesic:
         out = d.copy()
         out[rc] = AW.T @ y
         return out
-
-    def _free_step(self, phi: np.ndarray, u: np.ndarray, cols: np.ndarray) -> float:
-        """Length of a step of the robot alone along the unit direction u (over `cols`,
-        W-norm): up to `free_stride` steps where no gap it can change could come within 5
-        contact tolerances on the way (a gap changes by at most levers @ |dq|), else
-        `step`. Such a step needs no midpoint check."""
-        cfg = self.cfg
-        levers = self.proj.levers
-        if cfg.free_stride <= 1.0 or levers is None:
-            return cfg.step
-        rate = levers[:, cols] @ np.abs(u)
-        moving = rate > 1e-12
-        longest = cfg.free_stride * cfg.step
-        if np.any(moving):
-            room = phi[moving] - 5.0 * self.contact_tol
-            longest = min(longest, float(np.min(room / rate[moving])))
-        return max(cfg.step, longest)
-
-    def refine(
-        self,
-        q0: np.ndarray,
-        q1: np.ndarray,
-        phi0: np.ndarray,
-        active: tuple[int, ...],
-        anchors: tuple[Anchor, ...],
-        cols: np.ndarray,
-        *,
-        winv: np.ndarray | None = None,
-        release: int = -1,
-        depth: int = 2,
-    ) -> list[np.ndarray] | None:
-        """Configurations to put between q0 and q1 (both on the stratum of `active`) so
-        that every piece has a free midpoint: the midpoint is projected onto the stratum
-        and each half refined again, `depth` times at most. [] when the segment is fine
-        as it is; None when it cannot be made so (the move ends there)."""
-        if self.proj.segment_clear(q0, q1, phi0, active):
-            return []
-        if depth == 0:
-            return None
-        qm = self.geo.integrate(q0, 0.5 * self.metric.difference(q0, q1))
-        pr = self.proj.project(
-            qm,
-            active,
-            anchors,
-            cols,
-            step_cap=self.cfg.step,
-            max_iter=10,
-            winv=winv,
-            release=release,
-            through=True,
-        )
-        if not pr.converged or set(pr.active) != set(active):
-            return None
-        phi_m = self.proj.evaluate(pr.q)
-        left = self.refine(
-            q0, pr.q, phi0, active, anchors, cols, winv=winv, release=release, depth=depth - 1
-        )
-        if left is None:
-            return None
-        right = self.refine(
-            pr.q, q1, phi_m, active, anchors, cols, winv=winv, release=release, depth=depth - 1
-        )
-        if right is None:
-            return None
-        return [*left, pr.q, *right]
 
     def _slide(
         self,
@@ -398,3 +436,83 @@ class Geodesic:
             c = self.object_cols
             return wnorm(d[c], self.weights[c])
         return self.metric.norm(d)
+
+
+class Refiner:
+    """Pieces of a step between two configurations of a stratum, each with a free midpoint.
+
+    Args:
+        metric: the scene's metric.
+        proj: the space's projector (the sweep and the projection of a midpoint).
+        cfg: the planner's settings.
+    """
+
+    def __init__(self, metric: Metric, proj: Projector, cfg: PlannerConfig):
+        self.metric, self.proj, self.cfg = metric, proj, cfg
+        self.geo = proj.geo
+        self.contact_tol = cfg.contact_tol
+
+    def refine(
+        self,
+        q0: np.ndarray,
+        q1: np.ndarray,
+        phi0: np.ndarray,
+        active: tuple[int, ...],
+        anchors: tuple[Anchor, ...],
+        cols: np.ndarray,
+        *,
+        winv: np.ndarray | None = None,
+        release: int = -1,
+        depth: int = 2,
+    ) -> list[np.ndarray] | None:
+        """Configurations to put between q0 and q1 (both on the stratum of `active`) so
+        that every piece has a free midpoint: the midpoint is projected onto the stratum
+        and each half refined again, `depth` times at most. [] when the segment is fine
+        as it is; None when it cannot be made so (the move ends there)."""
+        if self.proj.segment_clear(q0, q1, phi0, active):
+            return []
+        if depth == 0:
+            return None
+        qm = self.geo.integrate(q0, 0.5 * self.metric.difference(q0, q1))
+        pr = self.proj.project(
+            qm,
+            active,
+            anchors,
+            cols,
+            step_cap=self.cfg.step,
+            max_iter=10,
+            winv=winv,
+            release=release,
+            through=True,
+        )
+        if not pr.converged or set(pr.active) != set(active):
+            return None
+        phi_m = self.proj.evaluate(pr.q)
+        left = self.refine(
+            q0, pr.q, phi0, active, anchors, cols, winv=winv, release=release, depth=depth - 1
+        )
+        if left is None:
+            return None
+        right = self.refine(
+            pr.q, q1, phi_m, active, anchors, cols, winv=winv, release=release, depth=depth - 1
+        )
+        if right is None:
+            return None
+        return [*left, pr.q, *right]
+
+    def free_step(self, phi: np.ndarray, u: np.ndarray, cols: np.ndarray) -> float:
+        """Length of a step of the robot alone along the unit direction u (over `cols`,
+        W-norm): up to `free_stride` steps where no gap it can change could come within 5
+        contact tolerances on the way (a gap changes by at most levers @ |dq|), else
+        `step`. Such a step needs no midpoint check."""
+        cfg = self.cfg
+        levers = self.proj.levers
+        if cfg.free_stride <= 1.0 or levers is None:
+            return cfg.step
+        rate = levers[:, cols] @ np.abs(u)
+        moving = rate > 1e-12
+        longest = cfg.free_stride * cfg.step
+        if np.any(moving):
+            room = phi[moving] - 5.0 * self.contact_tol
+            longest = min(longest, float(np.min(room / rate[moving])))
+        return max(cfg.step, longest)

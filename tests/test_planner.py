@@ -193,15 +193,15 @@ def test_a_robot_step_is_longer_only_where_the_lever_bound_leaves_room(stride: f
     toward[x] = 1.0 / np.sqrt(space.weights[cols][x])  # +x, unit in the W-norm
     far = space.start_q.copy()  # pusher at (-0.15, 0.1): its gaps above 9 cm
     assert np.min(space.gaps(far)[space.robot_pair]) > 0.09
-    assert space.geodesic._free_step(space.gaps(far), toward, cols) == pytest.approx(stride * step)
+    assert space.refiner.free_step(space.gaps(far), toward, cols) == pytest.approx(stride * step)
     near = far.copy()
     near[m.joint("pusher_x").qposadr[0]] = 0.18 - 0.015 - 0.004  # obstacle face at x = 0.18
     near[m.joint("pusher_y").qposadr[0]] = -0.1
-    assert space.geodesic._free_step(space.gaps(near), toward, cols) == pytest.approx(step)
+    assert space.refiner.free_step(space.gaps(near), toward, cols) == pytest.approx(step)
     mid = far.copy()
     mid[m.joint("pusher_x").qposadr[0]] = 0.18 - 0.015 - 0.03  # 3 cm short of the face
     mid[m.joint("pusher_y").qposadr[0]] = -0.1
-    length = space.geodesic._free_step(space.gaps(mid), toward, cols)
+    length = space.refiner.free_step(space.gaps(mid), toward, cols)
     assert step <= length <= stride * step
     dq = np.zeros(space.nv)
     dq[cols] = length * toward

@@ -408,7 +408,7 @@ def test_advance_without_its_midpoint_leaves_the_check_to_the_caller(
     assert push.geo.evaluations == n + 1
     assert reason == "" and q1[0] > 0.18  # jumped: its end is free
     assert not proj.segment_clear(q, q1, phi, (0,))
-    assert push.geodesic.refine(q, q1, phi, (), (), push.robot_cols, depth=0) is None
+    assert push.refiner.refine(q, q1, phi, (), (), push.robot_cols, depth=0) is None
 
 
 # ---------------------------------------------------------------- anchors and the label
@@ -498,7 +498,7 @@ def test_a_break_never_labels_a_sticking_contact_held_with_its_points_apart(
     point = np.array([0.5, -depth, 0.0])
     pin = pin_at(geo, point)
     lift = np.array([0.0, 0.0013])
-    monkeypatch.setattr(space.geodesic, "refine", lambda q0, *a, **k: [q0 + lift])
+    monkeypatch.setattr(space.refiner, "refine", lambda q0, *a, **k: [q0 + lift])
     seg = space.break_contact(State(q, (0,), (pin,)), 0)
     tol = space.contact_tol
     for wp in seg.waypoints:
