@@ -286,10 +286,9 @@ class Planner(Touch):
             i = self._add_segment(k, seg)
         elif self.tree.states[i].active and not self._free_support(self.tree.states[i])[2]:
             # the nearest node holds contacts no new one can be added to (an arm holding
-            # the block): touch anew from the pose's latest node that holds none. Before,
-            # that touch returned at once and counted against the pose (`_LEAF_FAILS`).
-            # T-block, fresh seeds 3400-3495, 30 s, side by side: median 1.56 s against
-            # 2.01 s, time ratio 0.75, but a median 11 makes / 10 breaks against 9 / 7
+            # the block): touch anew from the pose's latest node that holds none, where a
+            # touch from the nearest would return at once and count against the pose
+            # (docs/experiments/2026-12-18-touch-anew-free-node.md)
             i = [k for k in pose_nodes if not self.tree.states[k].active][-1]
         self._touch_and_push(i, target)
         if not any(
@@ -306,8 +305,8 @@ class Planner(Touch):
         With `push_keeps_contacts` the push holds its contacts and makes no other: the
         object contacts it does not hold are surfaces the robot slides along and stops
         short of. Where that stops it before its first step, it pushes again letting
-        them close. Before, 98 of 700 pushes (T-block, 8 seeds) ended when a second link
-        touched the block, and the next push had to fit both cones.
+        them close. A second contact closing mid-push leaves the next push to fit both
+        cones (docs/experiments/2026-12-18-push-keeps-contacts.md).
         """
         s = self.space
         steps = max_steps or self.cfg.extend_steps
@@ -354,9 +353,9 @@ class Planner(Touch):
                     target = s.with_object_of(target, self.guide.next_pose(self.rng))
                 if not self._grow_object(target) and cfg.stalled_extends:
                     # every object pose passed over: a uniform extension instead (the
-                    # T-block runs with object_focus 1.0 so; tasks/tblock.yaml). On the
-                    # cube, whose uniform extensions end a stall by themselves, the 3 of
-                    # 24 seeds where it happened took twice as long
+                    # T-block runs with object_focus 1.0 so; tasks/tblock.yaml); off where
+                    # uniform extensions end a stall by themselves, as on the cube
+                    # (docs/experiments/2026-12-21-every-growth-object-growth.md)
                     self._extend(self._nearest(target), target, target_active)
             else:
                 self._extend(self._nearest(target), target, target_active)

@@ -55,8 +55,8 @@ class Touch:
     def _let_go(self, state: State, first: int, pairs: list[int]) -> Segment:
         """Break `first`, or where it cannot be let go (wedged: its way off runs into a
         surface that must stay apart), the next of `pairs` that can; the last segment
-        tried. T-block seed 13 (at 915f365) tried one wedged break, the hand between the
-        block and an obstacle, at one pose for 8 s."""
+        tried. A wedged break tried again and again holds the search at one pose
+        (docs/experiments/2026-12-18-regrasp-lets-go-another.md)."""
         seg = self.space.break_contact(state, first)
         self._record("break", seg)
         for j in pairs:
@@ -72,8 +72,8 @@ class Touch:
         best able to push the object along `desired` (nv,), ties drawn at random.
 
         A contact kept whose cone does not admit the motion makes every new placement
-        useless (a push is admitted only where every held cone admits it): on the cube,
-        breaking at random left such a contact in 232 of 377 touches (seed 0, 20 s).
+        useless (a push is admitted only where every held cone admits it); a contact
+        broken at random often kept one (docs/experiments/2026-12-15-cube-regrasp.md).
         """
         s = self.space
         active = state.active
@@ -162,9 +162,8 @@ class Touch:
         # (supported, sticking) cannot slide toward the contact, and one holding a sticking
         # contact sunk near the floor of its tolerance (`_SUNK_GAP`) stops the push at its
         # first step, after the approach and the make have been paid for. Both are left
-        # out before any placement is tried: where the nearest node to the placement was
-        # such a node and the touch gave up only then, cube seed 1 (30 s) had placed 418
-        # contacts whose one push step moved the cube, at 9 ms each, for nothing
+        # out before any placement is tried, so that no placement is made for a start
+        # that cannot push (docs/experiments/2026-12-15-cube-sunk-fingertips.md)
         pose_nodes = self.tree.at_pose.get(self._object_key(node.q), [i])
         free = [
             k
@@ -177,10 +176,10 @@ class Touch:
         best: tuple[float, np.ndarray, tuple[int, ...]] | None = None
         for c in range(cfg.contact_candidates):
             # the inverse kinematics of a candidate starts from a robot pose that made a
-            # contact before (a posture that fits: about a quarter of these place, against
-            # a fifth from the node's own pose and a fifteenth from anywhere, T-block
-            # scratch counts), alternating with the node's own pose; the last candidate
-            # starts anywhere, for postures not seen yet
+            # contact before (a posture that fits places more often than the node's own
+            # pose or one drawn anywhere: docs/experiments/2026-12-14-placed-postures.md),
+            # alternating with the node's own pose; the last candidate starts anywhere,
+            # for postures not seen yet
             pick = self._pick_pairs(free_support, need)
             last = c == cfg.contact_candidates - 1
             if c % 2 == 0 and not last and self.placed and need == 1:
@@ -191,9 +190,9 @@ class Touch:
                 q = s.blend(node.q, s.perturb(rng, q_seed, spread, cols), cols)
             elif c % 2 == 0 and not last and self.placed and need > 1:
                 # several contacts at once (a free hand): each picked pair's chain from a
-                # posture that placed that pair before, where there is one. From the
-                # node's own pose 150 of 1163 such projections converged (cube, 4 seeds);
-                # cube, 48 seeds, 30 s, back to back: median 4.16 s against 7.68 s
+                # posture that placed that pair before, where there is one: from the node's
+                # own pose few such projections converge
+                # (docs/experiments/2026-12-15-cube-several-contacts.md)
                 q = s.perturb(rng, node.q, 0.1 * cfg.candidate_spread, cols)
                 for p in pick:
                     seen = [qq for pp, qq in self.placed if pp == p]
@@ -214,10 +213,10 @@ class Touch:
             ok = pr is not None and pr.converged and s.supported(pr.active)
             score = s.push_alignment(pr.q, pr.active, desired) if ok and pr is not None else -1.0
             if score > 0.0 and cfg.probe_push and pr is not None:
-                # one push step from the placement itself, before the approach to it: on
-                # the cube an approach and a make cost several placements, and 308 of 963
-                # touches (4 seeds, 30 s; 7 of 10 that approached) approached and made a
+                # one push step from the placement itself, before the approach to it: an
+                # approach and a make cost several placements, and on the cube many made a
                 # contact whose push could not take its first step
+                # (docs/experiments/2026-12-15-cube-sunk-fingertips.md)
                 probe = self._push(State(pr.q, pr.active, pr.anchors), target, max_steps=1)
                 if not probe.waypoints:
                     score = 0.0
@@ -241,13 +240,11 @@ class Touch:
         start = self.tree.states[j]
         # a contact the start holds and the placement does not: let go of it first. An
         # approach holds its start's contacts, so from such a node it slid along the
-        # object toward a pose that drops them and ended stuck (T-block seeds 3000-3007:
-        # 146 of 226 approaches from a node holding a contact). T-block, fresh seeds
-        # 3100-3295, 30 s, side by side: median 2.00 s against 2.72 s, faster on 128 of
-        # the 192, geometric mean of the time ratio 0.71
-        # so is a contact held on another face than the placement's, where the contact
-        # keeps its face (`keep_face`): a slide to the placement would end at the edge.
-        # T-block, fresh seeds 3900-3995, 30 s, side by side: see docs/planner.md
+        # object toward a pose that drops them and ended stuck
+        # (docs/experiments/2026-12-18-let-go-before-approach.md). So is a contact held
+        # on another face than the placement's, where the contact keeps its face
+        # (`keep_face`): a slide to the placement would end at the edge
+        # (docs/experiments/2026-12-18-other-face-let-go.md)
         placed_faces = dict(s.faces_at(q_contact, contact_set))
         # (with breaks forbidden, an ablation, nothing is let go: the approach starts
         # from the node as it is)
@@ -297,12 +294,9 @@ class Touch:
                     return
                 # ... and where the contacts would be made, the robot's nearest points on
                 # the object now, their cones admit the motion: a make from far short of
-                # the pre-contact pose lands elsewhere than the placement. On the T-block
-                # (seeds 6300-6305) the push after 87 of 182 such makes was refused by its
-                # cone at its first step (touches ending so took 18 % of the run). Fresh
-                # seeds 6400-6495, 30 s, side by side: time ratio 0.84 (90 % bootstrap
-                # 0.75-0.93), evaluations 0.85; the cube, seeds 6400-6447: evaluations
-                # 1.01 (0.93-1.11). docs/planner.md
+                # the pre-contact pose lands elsewhere than the placement, where the cone
+                # often refuses the push at its first step
+                # (docs/experiments/2026-12-21-stop-short-make.md)
                 if s.push_alignment(state.q, contact_set, desired) <= 0.0:
                     return
             for _ in range(len(new_pairs)):
