@@ -125,8 +125,8 @@ class Geometry:
         # queried) with a view per row made once, phi (npairs,) per body pair, queried
         (self.phi_gp, self.fromto, self._fromto_rows, self.phi, self.queried) = self._results()
         # the same arrays for the configuration placed before the last one: a step's
-        # midpoint is evaluated between two evaluations of its end (one evaluation in
-        # ten on the T-block), and going back to it swaps them back in
+        # midpoint is evaluated between two evaluations of its end, and going back to it
+        # swaps them back in (docs/experiments/2026-12-15-distance-queries.md)
         self._prev = self._results()
         self._prev_key: bytes | None = None
         self._prev_valid = False
@@ -254,7 +254,7 @@ class Geometry:
         """Lower bounds of every geom pair into `phi_gp` (few geom pairs: no culling by
         body); the geom pairs to query. Whole-array operations only: with about a hundred
         geom pairs the count of numpy calls, not their size, is the cost."""
-        # `take`, not fancy indexing: a quarter of the time at this size
+        # `take`, not fancy indexing: several times faster at this size
         diff = xpos.take(self.g1, axis=0)
         diff -= xpos.take(self.g2, axis=0)
         lb = np.sqrt(np.einsum("ij,ij->i", diff, diff))

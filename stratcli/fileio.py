@@ -6,7 +6,7 @@ target keeps its old content or has its new one. Temporary files are always name
 `.<target name>.<random>.tmp` in the target's folder (`is_temp_file` tells them); no
 stratcli command reads them, no `*.json` / `*.jsonl` / `*.xml` pattern matches them, and
 they may be deleted whenever no stratcli process is writing to that folder. They are not
-removed automatically: benchmark workers write the same model file side by side, and one
+removed automatically: benchmark workers write the same model file at the same time, and one
 must not delete another's temporary file before its rename.
 """
 

@@ -2,10 +2,8 @@
 
 The planner solves many systems of a few unknowns (a point pin's 3 x 3, a settle's
 contact rows, a push's cone corrections, a contact normal's part within the object's
-motions). At that size
-`np.linalg.lstsq` costs about 14 microseconds a call on this project's machine, nearly
-all of it in its wrapper; a Cholesky factorisation in Python floats costs 5.5 at two
-unknowns and 8 at three (a 3 x 3 with a zero row).
+motions). At that size nearly all of `np.linalg.lstsq`'s cost is its wrapper, and a
+Cholesky factorisation in Python floats is cheaper (docs/experiments/2026-12-22-small-solves.md).
 """
 
 from __future__ import annotations

@@ -157,7 +157,8 @@ class Metric:
         lo = np.where(lo_ok, lo, b - math.pi)
         hi = np.where(hi_ok, hi, b + math.pi)
         # `uniform` computes lo + (hi - lo) * its double; drawing the doubles directly
-        # gives the same bits at a fifth of the cost (its array-bounds path is slow)
+        # gives the same bits far cheaper (its array-bounds path is slow;
+        # docs/experiments/2026-12-21-cheaper-steps.md)
         q[qa] = lo + (hi - lo) * rng.random(len(qa))
         for qa_ball in self._draw_balls:
             u = rng.normal(size=4)

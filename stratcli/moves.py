@@ -116,8 +116,7 @@ class Moves:
         phi = self.proj.evaluate(q)
         # the gap opens to the approach's standoff, not to a few tolerances: from 3 mm the
         # next approach often could not leave the object's side (the hand wedged between
-        # block, table and obstacle). T-block, fresh seeds 6700-6895, 30 s, side by side:
-        # evaluations 0.960 (90 % bootstrap 0.90-1.02); the cube, seeds 6700-6723: 0.916
+        # block, table and obstacle; docs/experiments/2026-12-21-break-to-standoff.md)
         goal_gap = max(3.0 * self.contact_tol, cfg.standoff)
         wps: list[Waypoint] = []
         opened = False  # the pair's gap has been above contact_tol on the way
@@ -143,8 +142,9 @@ class Moves:
             nrm = math.sqrt(float(d @ (d / winv)))
             # a sticking contact leaves its point in one longer step: in steps of `step` a
             # fingertip rose a fraction of a millimetre each, still labelled held, and its
-            # recorded points drifted apart past contact_tol (3 of 24 cube plans failed
-            # strat check there); the step's midpoint is still checked
+            # recorded points drifted apart past contact_tol, which strat check refuses
+            # (docs/experiments/2026-12-15-cube-regrasp.md); the step's midpoint is still
+            # checked
             cap = _LIFT_STEPS * cfg.step if lifting else cfg.step
             if nrm > cap:
                 d *= cap / nrm
@@ -162,7 +162,7 @@ class Moves:
             if mids is None:
                 return Segment(tuple(wps), "midpoint")
             # each midpoint labelled by its own gap; a contact that touches again once it
-            # has opened is no break (a plan labelled it apart at 0.75 mm): end before it
+            # has opened is no break (labelled apart, it fails strat check): end before it
             step_wps = []
             step_faces = faces
             for qm in mids:

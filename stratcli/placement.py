@@ -289,10 +289,10 @@ class Placement:
             w *= np.clip(gap / clearance, 0.05, 1.0) ** 2
         if reach is not None and robot_point is not None:
             # how many sample spacings beyond the nearest sampled position of the point:
-            # the pins that failed on the cube were a median of 2 out, those that
-            # converged 1.2
+            # a pin fails more often the further out its point lies
+            # (docs/experiments/2026-12-15-cube-regrasp.md)
             # squared distances by |p|^2 + |r|^2 - 2 p.r: one matrix product, not a
-            # (points, samples, 3) array (that took half of this function's time)
+            # (points, samples, 3) array, which cost far more
             R = reach.points(robot_point)
             d2 = np.min(np.einsum("kj,kj->k", R, R)[None, :] - 2.0 * (P @ R.T), axis=1)
             d2 += np.einsum("pj,pj->p", P, P)
@@ -369,10 +369,8 @@ class Placement:
             if worst < 1e-6:
                 break
             # not closing in: a placement is cheap to give up. From the fourth evaluation
-            # on, a residual above 0.7 of the first gives up: of 466 settles that failed
-            # (T-block, 12 seeds) 397 were so by then, of 710 that settled 41. T-block,
-            # fresh seeds 6600-6695, 30 s, side by side: time ratio 0.90 (90 % bootstrap
-            # 0.81-0.99), evaluations 0.89; the cube, seeds 6600-6623: 0.995, 0.97
+            # on, a residual above 0.7 of the first gives up: most settles that fail are
+            # so by then, few that converge (docs/experiments/2026-12-21-settle-gives-up.md)
             if it == 0:
                 first = worst
             elif it >= 3 and worst > max(0.7 * first, 5.0 * self.contact_tol):
@@ -411,7 +409,7 @@ class Placement:
         """Whether the columns `cols` can pin a point of the robot body of `pair` to a
         surface point: three equations need three of them that move the body. An arm
         holding the block with its link 6 has only joint 7 left for a new contact, and
-        its pins failed every time (T-block seed 3005: 960 of 1509 pins, with one column)."""
+        its pins fail every time (docs/experiments/2026-12-18-three-columns-pin.md)."""
         return len(self.chain_cols(pair, cols)) >= 3
 
     def chain_cols(self, pair: int, cols: np.ndarray) -> np.ndarray:

@@ -17,7 +17,7 @@ __all__ = ["Projection", "Projector"]
 # a pinned contact's gap may sink this many contact tolerances below zero, as far as a
 # held contact may anywhere (`advance`): with a floor of 0, a node whose fingertip had
 # settled 0.1 mm into the cube (within tolerance) could push no more, and every push from
-# it failed at its first step (cube: all 93 pushes that failed so, 2 seeds, 20 s)
+# it failed at its first step (docs/experiments/2026-12-15-cube-sunk-fingertips.md)
 _PIN_FLOOR = -0.5
 _HOLD_TOLS = 2.0  # an apart pair held by hold_apart sits this many contact tolerances apart
 _HOLD_ITERS = 5  # Newton iterations a hold may take
