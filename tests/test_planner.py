@@ -170,7 +170,9 @@ def test_a_surface_is_slid_along_only_below_slide_gap(slide_gap: float, held: bo
     delta[x], delta[1 - x] = 0.1, 1.0  # toward the face at a tenth of the slope
     delta *= space.cfg.step / np.linalg.norm(delta)
     winv = 1.0 / space.weights[cols]
-    d = space.geodesic._slide(np.zeros((0, len(cols))), phi, delta.copy(), delta, cols, winv, (), None)
+    d = space.geodesic._slide(
+        np.zeros((0, len(cols))), phi, delta.copy(), delta, cols, winv, (), None
+    )
     if held:
         assert abs(d[x]) < 1e-9 and abs(d[1 - x]) > 0.5 * abs(delta[1 - x])
     else:
