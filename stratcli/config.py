@@ -77,6 +77,13 @@ class PlannerConfig(BaseModel):
         " approaches are long and pushes often cannot start (a hand's fingertips); where"
         " approaches are cheap, those that end in no push still leave nodes near the object",
     )
+    sunk_gap: float = Field(
+        -0.4,
+        le=0,
+        description="a touch starts no approach from a node holding a sticking contact whose"
+        " gap is below this many contact tolerances (a held contact may sink to -0.5): its"
+        " push would stop at its first step [contact tolerances]",
+    )
     push_keeps_contacts: bool = Field(
         True,
         description="a push holds the contacts it has and makes no other: the robot slides"
@@ -102,6 +109,21 @@ class PlannerConfig(BaseModel):
         " after growths that moved nothing) extends the tree toward its target as a uniform"
         " extension does; false: the growth is skipped, and only the uniform extensions"
         " (1 - object_focus) end such a stall",
+    )
+    pose_fail_limit: int = Field(
+        4,
+        gt=0,
+        description="object growths from one pose that moved nothing before the pose is"
+        " passed over (no object growth starts from it again)",
+    )
+    push_fail_limit: int = Field(
+        2, gt=0, description="pushes from one node that moved nothing before it pushes no more"
+    )
+    push_nodes: int = Field(
+        8,
+        gt=0,
+        description="how many of a pose's latest nodes an object growth considers for its"
+        " push (the one whose held cones best admit the motion pushes)",
     )
     mechanics: Literal["kinematic", "quasistatic"] = Field(
         "kinematic",
@@ -142,4 +164,10 @@ class PlannerConfig(BaseModel):
         gt=0,
         description="distance between the guide's poses; a node within half of it has"
         " reached one [m, rotations scaled by the object's radius]",
+    )
+    guide_stall_limit: int = Field(
+        30,
+        gt=0,
+        description="growths aimed at the guide without it advancing before it is planned"
+        " anew from the furthest pose reached",
     )

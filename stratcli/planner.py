@@ -29,10 +29,6 @@ from stratcli.tree import Segment, State, Tree, Waypoint, walk_counts
 
 __all__ = ["Status", "PlanStats", "PlanResult", "Planner", "walk_counts"]
 
-_LEAF_FAILS = 4  # object growths from one pose that moved nothing before it is passed over
-_PUSH_FAILS = 2  # pushes from one node that moved nothing before it pushes no more
-_GUIDE_STALL = 30  # growths toward the guide without progress before it is planned anew
-
 
 class Status(enum.Enum):
     """How a planning run ended."""
@@ -237,14 +233,14 @@ class Planner(Touch):
         admit the motion pushes on; otherwise the object is touched anew where the cone
         admits it, after breaking the pose_nodes's contact if no node of the pose_nodes is free.
 
-        False where there is no pose to start from (every one passed over, `_LEAF_FAILS`):
+        False where there is no pose to start from (every one passed over, `pose_fail_limit`):
         with `stalled_extends` the search then extends toward the target instead.
         """
         s = self.space
         self.stats.extensions += 1
         N = len(self.tree.states)
         dist = s.object_distances(self.tree.Q[:N], target)
-        dist[self.tree.node_fails[:N] >= _LEAF_FAILS] = np.inf  # a pose that pushes nowhere
+        dist[self.tree.node_fails[:N] >= self.cfg.pose_fail_limit] = np.inf  # poses passed over
         i = int(np.argmin(dist))
         if not np.isfinite(dist[i]):
             return False
@@ -253,9 +249,9 @@ class Planner(Touch):
         n0 = len(self.tree.states)
         desired = s.difference(self.tree.Q[i], target)
         best, best_score = -1, 0.0
-        for k in pose_nodes[-8:]:
+        for k in pose_nodes[-self.cfg.push_nodes :]:
             st = self.tree.states[k]
-            if s.supported(st.active) and self.tree.push_fails[k] < _PUSH_FAILS:
+            if s.supported(st.active) and self.tree.push_fails[k] < self.cfg.push_fail_limit:
                 score = s.push_alignment(st.q, st.active, desired)
                 if score > best_score:
                     best, best_score = k, score
@@ -348,7 +344,7 @@ class Planner(Touch):
             if len(s.object_cols) and self.rng.random() < cfg.object_focus:
                 if self.guide is not None and self.rng.random() < cfg.guide_bias:
                     self._guide_stall += 1
-                    if self._guide_stall > _GUIDE_STALL:
+                    if self._guide_stall > cfg.guide_stall_limit:
                         self._replan_guide()
                     target = s.with_object_of(target, self.guide.next_pose(self.rng))
                 if not self._grow_object(target) and cfg.stalled_extends:

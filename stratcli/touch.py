@@ -16,10 +16,6 @@ from stratcli.tree import Segment, State, Tree
 
 __all__ = ["Touch"]
 
-# a touch never starts its approach from a node holding a sticking contact sunk below
-# this many contact tolerances (the floor is half of one): its push would stop at once
-_SUNK_GAP = -0.4
-
 
 class Touch:
     """The touch-and-push and let-go moves over a tree; the search (`Planner`) is one.
@@ -105,13 +101,13 @@ class Touch:
         return self._add_segment(i, seg) if seg.waypoints else -1
 
     def _sunk(self, k: int) -> bool:
-        """Whether node k holds a sticking contact sunk below `_SUNK_GAP` contact tolerances."""
+        """Whether node k holds a sticking contact sunk below `sunk_gap` contact tolerances."""
         st = self.tree.states[k]
         if not st.anchors:
             return False
         s = self.space
         phi = s.gaps(st.q)
-        return any(phi[a.pair] < _SUNK_GAP * s.contact_tol for a in st.anchors)
+        return any(phi[a.pair] < self.cfg.sunk_gap * s.contact_tol for a in st.anchors)
 
     def _pick_pairs(self, pool: list[int], k: int) -> list[int]:
         """k distinct support pairs, each drawn by how often its contacts could be placed.
@@ -160,7 +156,7 @@ class Touch:
             return
         # the approach starts from a node of this object pose; a node pinned to the object
         # (supported, sticking) cannot slide toward the contact, and one holding a sticking
-        # contact sunk near the floor of its tolerance (`_SUNK_GAP`) stops the push at its
+        # contact sunk near the floor of its tolerance (`sunk_gap`) stops the push at its
         # first step, after the approach and the make have been paid for. Both are left
         # out before any placement is tried, so that no placement is made for a start
         # that cannot push (docs/experiments/2026-12-15-cube-sunk-fingertips.md)

@@ -294,7 +294,7 @@ def test_an_unsolved_run_returns_the_closest_path_of_every_tree(
 def test_a_touch_whose_every_start_is_sunk_places_nothing(
     sunk: bool, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """A node holding a sticking contact sunk below `_SUNK_GAP` is no start for an
+    """A node holding a sticking contact sunk below `sunk_gap` is no start for an
     approach, and a touch with no start left gives up before it tries a single contact
     candidate (a placement costs several projections; on the cube many were placed for
     nothing): no pair is even drawn."""
@@ -523,7 +523,7 @@ def test_a_break_opens_its_gap_to_the_approach_standoff() -> None:
 def test_a_growth_with_no_pose_left_to_push_from_extends_instead(
     stalled_extends: bool, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """Where every object pose of the tree has been passed over (`_LEAF_FAILS` growths
+    """Where every object pose of the tree has been passed over (`pose_fail_limit` growths
     that moved nothing), an object growth has nowhere to start: it says so, and with
     `stalled_extends` the search extends the tree toward the target as a uniform
     extension does; without, the growth is skipped. With `object_focus` 1.0 and no

@@ -374,3 +374,16 @@ def test_docs_list_every_planner_setting_with_its_default() -> None:
     doc = (Path(__file__).resolve().parents[1] / "docs" / "task-format.md").read_text()
     for name, field in PlannerConfig.model_fields.items():
         assert f"| `{name}` | {field.default} |" in doc, name
+
+
+def test_the_search_guards_are_planner_settings_with_their_old_values() -> None:
+    """The guards that were module constants of the planner keep their values as defaults
+    (every shipped task plans the same tree), and their bounds refuse nonsense."""
+    from pydantic import ValidationError
+
+    cfg = PlannerConfig()
+    assert (cfg.pose_fail_limit, cfg.push_fail_limit, cfg.push_nodes) == (4, 2, 8)
+    assert (cfg.guide_stall_limit, cfg.sunk_gap) == (30, -0.4)
+    for bad in ({"pose_fail_limit": 0}, {"push_nodes": 0}, {"sunk_gap": 0.1}):
+        with pytest.raises(ValidationError):
+            PlannerConfig(**bad)
