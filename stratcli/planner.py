@@ -29,10 +29,6 @@ from stratcli.tree import Segment, State, Tree, Waypoint, walk_counts
 
 __all__ = ["Status", "PlanStats", "PlanResult", "Planner", "walk_counts"]
 
-_LEAF_FAILS = 4  # object growths from one pose that moved nothing before it is passed over
-_PUSH_FAILS = 2  # pushes from one node that moved nothing before it pushes no more
-_GUIDE_STALL = 30  # growths toward the guide without progress before it is planned anew
-
 
 class Status(enum.Enum):
     """How a planning run ended."""
@@ -237,14 +233,14 @@ class Planner(Touch):
         admit the motion pushes on; otherwise the object is touched anew where the cone
         admits it, after breaking the pose_nodes's contact if no node of the pose_nodes is free.
 
-        False where there is no pose to start from (every one passed over, `_LEAF_FAILS`):
+        False where there is no pose to start from (every one passed over, `pose_fail_limit`):
         with `stalled_extends` the search then extends toward the target instead.
         """
         s = self.space
         self.stats.extensions += 1
         N = len(self.tree.states)
         dist = s.object_distances(self.tree.Q[:N], target)
-        dist[self.tree.node_fails[:N] >= _LEAF_FAILS] = np.inf  # a pose that pushes nowhere
+        dist[self.tree.node_fails[:N] >= self.cfg.pose_fail_limit] = np.inf  # poses passed over
         i = int(np.argmin(dist))
         if not np.isfinite(dist[i]):
             return False
@@ -253,9 +249,9 @@ class Planner(Touch):
         n0 = len(self.tree.states)
         desired = s.difference(self.tree.Q[i], target)
         best, best_score = -1, 0.0
-        for k in pose_nodes[-8:]:
+        for k in pose_nodes[-self.cfg.push_nodes :]:
             st = self.tree.states[k]
-            if s.supported(st.active) and self.tree.push_fails[k] < _PUSH_FAILS:
+            if s.supported(st.active) and self.tree.push_fails[k] < self.cfg.push_fail_limit:
                 score = s.push_alignment(st.q, st.active, desired)
                 if score > best_score:
                     best, best_score = k, score
@@ -286,10 +282,9 @@ class Planner(Touch):
             i = self._add_segment(k, seg)
         elif self.tree.states[i].active and not self._free_support(self.tree.states[i])[2]:
             # the nearest node holds contacts no new one can be added to (an arm holding
-            # the block): touch anew from the pose's latest node that holds none. Before,
-            # that touch returned at once and counted against the pose (`_LEAF_FAILS`).
-            # T-block, fresh seeds 3400-3495, 30 s, side by side: median 1.56 s against
-            # 2.01 s, time ratio 0.75, but a median 11 makes / 10 breaks against 9 / 7
+            # the block): touch anew from the pose's latest node that holds none, where a
+            # touch from the nearest would return at once and count against the pose
+            # (docs/experiments/2026-12-18-touch-anew-free-node.md)
             i = [k for k in pose_nodes if not self.tree.states[k].active][-1]
         self._touch_and_push(i, target)
         if not any(
@@ -306,8 +301,8 @@ class Planner(Touch):
         With `push_keeps_contacts` the push holds its contacts and makes no other: the
         object contacts it does not hold are surfaces the robot slides along and stops
         short of. Where that stops it before its first step, it pushes again letting
-        them close. Before, 98 of 700 pushes (T-block, 8 seeds) ended when a second link
-        touched the block, and the next push had to fit both cones.
+        them close. A second contact closing mid-push leaves the next push to fit both
+        cones (docs/experiments/2026-12-18-push-keeps-contacts.md).
         """
         s = self.space
         steps = max_steps or self.cfg.extend_steps
@@ -349,14 +344,14 @@ class Planner(Touch):
             if len(s.object_cols) and self.rng.random() < cfg.object_focus:
                 if self.guide is not None and self.rng.random() < cfg.guide_bias:
                     self._guide_stall += 1
-                    if self._guide_stall > _GUIDE_STALL:
+                    if self._guide_stall > cfg.guide_stall_limit:
                         self._replan_guide()
                     target = s.with_object_of(target, self.guide.next_pose(self.rng))
                 if not self._grow_object(target) and cfg.stalled_extends:
                     # every object pose passed over: a uniform extension instead (the
-                    # T-block runs with object_focus 1.0 so; tasks/tblock.yaml). On the
-                    # cube, whose uniform extensions end a stall by themselves, the 3 of
-                    # 24 seeds where it happened took twice as long
+                    # T-block runs with object_focus 1.0 so; tasks/tblock.yaml); off where
+                    # uniform extensions end a stall by themselves, as on the cube
+                    # (docs/experiments/2026-12-21-every-growth-object-growth.md)
                     self._extend(self._nearest(target), target, target_active)
             else:
                 self._extend(self._nearest(target), target, target_active)
