@@ -125,12 +125,13 @@ class PlannerConfig(BaseModel):
         description="how many of a pose's latest nodes an object growth considers for its"
         " push (the one whose held cones best admit the motion pushes)",
     )
-    mechanics: Literal["kinematic", "quasistatic"] = Field(
+    mechanics: Literal["kinematic", "quasistatic", "simulated"] = Field(
         "kinematic",
         description="what lets the object move: kinematic, the paper's contact cone alone;"
         " quasistatic, also the quasi-static pushing condition, the object's twist in the"
         " motion cone of its held contacts (friction `physics.contact_friction`, an"
-        " ellipsoidal limit surface of its underside; planar objects only)",
+        " ellipsoidal limit surface of its underside; planar objects only); simulated, each"
+        " push step's object motion is the one `strat simulate`'s physics gives it",
     )
     breaks: bool = Field(
         True,

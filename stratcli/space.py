@@ -28,6 +28,7 @@ from stratcli.metric import Metric
 from stratcli.moves import Moves
 from stratcli.placement import Placement
 from stratcli.projection import Projection, Projector
+from stratcli.rollout import Rollout
 from stratcli.scene import Scene
 from stratcli.topology import Topology
 from stratcli.tree import Segment, State, Waypoint
@@ -133,7 +134,10 @@ class StratifiedSpace:
         self.proj.levers = topo.levers(metric.random_config)
         self.cones = Cones(topo, metric, self.proj, scene)
         self.push_alignment = self.cones.push_alignment
-        self.geodesic = Geodesic(topo, metric, self.proj, self.cones, self.faces, self.goal, cfg)
+        self.rollout = Rollout(scene) if cfg.mechanics == "simulated" else None
+        self.geodesic = Geodesic(
+            topo, metric, self.proj, self.cones, self.faces, self.goal, cfg, self.rollout
+        )
         self.within = self.geodesic.within
         self.refiner = self.geodesic.refiner
         self.moves = Moves(topo, metric, self.proj, self.faces, self.refiner, self.state_at, cfg)

@@ -75,6 +75,7 @@ class End(enum.StrEnum):
     MIDPOINT = "midpoint"  # a piece of the step cannot be made free or labelled
     PENETRATION = "penetration"  # a step would sink into a contact pair
     APART = "apart"  # a step would touch a pair that must stay apart
+    PHYSICS = "physics"  # physics takes the push off its stratum (`mechanics: simulated`)
 
 
 @dataclass(frozen=True)

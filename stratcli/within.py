@@ -21,6 +21,7 @@ from stratcli.goal import Goal
 from stratcli.linalg import solve_psd
 from stratcli.metric import Metric, wnorm
 from stratcli.projection import Projection, Projector
+from stratcli.rollout import Rollout
 from stratcli.stratum import Anchor, stack_rows, tangent_projector
 from stratcli.topology import Topology
 from stratcli.tree import End, Segment, State, Waypoint
@@ -60,6 +61,7 @@ class Geodesic:
         faces: the faces kept by held contacts.
         goal: the goal test (a move ends where it holds).
         cfg: the planner's settings.
+        rollout: physics for the pushes (`mechanics: simulated`), or None.
     """
 
     def __init__(
@@ -71,7 +73,9 @@ class Geodesic:
         faces: KeptFaces,
         goal: Goal,
         cfg: PlannerConfig,
+        rollout: Rollout | None = None,
     ):
+        self.rollout = rollout
         self.topo, self.metric, self.proj, self.cones, self.faces = topo, metric, proj, cones, faces
         self.refiner = Refiner(metric, proj, cfg)
         self.goal, self.cfg = goal, cfg
@@ -116,6 +120,27 @@ class Geodesic:
                 near them, as it does along `avoid`'s, but that may close (relabelled).
         """
         w = self._walk(state, target, object_free, drive_object, avoid, glide)
+        if self.rollout is None or not w.active:
+            return self._geodesic(w, state, max_steps)
+        # under simulated pushes a contact left pressed into the object is backed off
+        # first where the move holds the object still, and at the end of a push
+        first = None
+        if not w.object_free:
+            first = self.rollout.relax(self.proj, state, self.robot_cols, cfg=self.cfg)
+            if first is not None:
+                state = first.state
+        seg = self._geodesic(w, state, max_steps)
+        wps = seg.waypoints if first is None else (first, *seg.waypoints)
+        if w.object_free and wps:
+            last = self.rollout.relax(self.proj, wps[-1].state, self.robot_cols, cfg=self.cfg)
+            if last is not None:
+                wps = (*wps, last)
+        return Segment(tuple(wps), seg.end)
+
+    def _geodesic(self, w: _Walk, state: State, max_steps: int) -> Segment:
+        """The steps of `within`, each taken, checked and labelled."""
+        target = w.target
+        drive_object = w.drive_object
         q = state.q.copy()
         phi = self.proj.evaluate(q)
         faces = state.faces
@@ -231,7 +256,7 @@ class Geodesic:
             # a surface held on the way (the table under the hand) bends the followed
             # motion least: the slide projects it, not the object motion alone, which
             # would throw the following away near such a surface
-            d = want = self._follow(d, w.active, w.cols, w.winv)
+            d = want = follow(self.topo, d, w.active, w.cols, w.winv)
         d = self._slide(rows.J, phi, d, want, w.cols, w.steer_winv, w.active, w.slide_avoid)
         return d, cone, points
 
@@ -278,6 +303,13 @@ class Geodesic:
         )
         if not pr.converged:
             return End.PROJECTION
+        if self.rollout is not None and w.active:
+            # a step that touches the object is simulated (`Rollout.step`); one physics
+            # does not keep on the stratum ends the move
+            simulated = self.rollout.step(self.proj, q, pr.q, w.active, w.anchors, w.object_free)
+            if simulated is None:
+                return End.PHYSICS
+            pr = simulated
         if not self.proj.within_limits(pr.q):
             return End.LIMIT
         step = self.metric.difference(q, pr.q)
@@ -348,39 +380,6 @@ class Geodesic:
             return End.CONE
         return mids, mid_faces, kept, phi_end
 
-    def _follow(
-        self, d: np.ndarray, active: tuple[int, ...], cols: np.ndarray, winv: np.ndarray
-    ) -> np.ndarray:
-        """The push step d (over `cols`) with its robot part replaced by the least
-        W-norm robot motion that moves each held contact's robot point as its object
-        point moves (no slip): the contact stays where it was made on the object, and
-        does not slide off its face while the object turns."""
-        geo = self.geo
-        oc = self.topo.is_object_col[cols]
-        rc = ~oc
-        if not rc.any():
-            return d
-        A_rows, b_rows = [], []
-        for i in active:
-            if not self.support[i] or not self.object_side[i]:
-                continue
-            b_obj, p_obj, b_rob, p_rob = self.topo.contact_points(i)
-            rel = geo.point_jacobian(b_rob, p_rob)[:, cols]
-            rel -= geo.point_jacobian(b_obj, p_obj)[:, cols]
-            A_rows.append(rel[:, rc])
-            b_rows.append(-(rel[:, oc] @ d[oc]))
-        if not A_rows:
-            return d
-        A, b = np.vstack(A_rows), np.concatenate(b_rows)
-        AW = A * winv[rc]
-        try:
-            y = solve_psd(AW @ A.T, b)
-        except np.linalg.LinAlgError:
-            return d
-        out = d.copy()
-        out[rc] = AW.T @ y
-        return out
-
     def _slide(
         self,
         J: np.ndarray,
@@ -436,6 +435,44 @@ class Geodesic:
             c = self.object_cols
             return wnorm(d[c], self.weights[c])
         return self.metric.norm(d)
+
+
+def follow(
+    topo: Topology,
+    d: np.ndarray,
+    active: tuple[int, ...],
+    cols: np.ndarray,
+    winv: np.ndarray,
+) -> np.ndarray:
+    """The push step d (over `cols`) with its robot part replaced by the least W-norm
+    robot motion that moves each held contact's robot point as its object point moves
+    (no slip), at the geometry's current state: the contact stays where it was made on
+    the object, and does not slide off its face while the object turns."""
+    geo = topo.geo
+    oc = topo.is_object_col[cols]
+    rc = ~oc
+    if not rc.any():
+        return d
+    A_rows, b_rows = [], []
+    for i in active:
+        if not topo.support[i] or not topo.object_side[i]:
+            continue
+        b_obj, p_obj, b_rob, p_rob = topo.contact_points(i)
+        rel = geo.point_jacobian(b_rob, p_rob)[:, cols]
+        rel -= geo.point_jacobian(b_obj, p_obj)[:, cols]
+        A_rows.append(rel[:, rc])
+        b_rows.append(-(rel[:, oc] @ d[oc]))
+    if not A_rows:
+        return d
+    A, b = np.vstack(A_rows), np.concatenate(b_rows)
+    AW = A * winv[rc]
+    try:
+        y = solve_psd(AW @ A.T, b)
+    except np.linalg.LinAlgError:
+        return d
+    out = d.copy()
+    out[rc] = AW.T @ y
+    return out
 
 
 class Refiner:

@@ -1,6 +1,6 @@
 """Module and class sizes of stratcli/ (issue 34: no module over 600 lines, no class over 400).
 
-    python tools/sizes.py          # every module over 300 lines and class over 200
+python tools/sizes.py          # every module over 300 lines and class over 200
 """
 
 from __future__ import annotations
