@@ -39,6 +39,7 @@ from stratcli.check_waypoint import WaypointRules
 from stratcli.errors import PlanError
 from stratcli.plan import Plan, load_plan, plan_model_path
 from stratcli.sweep import Sweep
+from stratcli.walk import walk_counts
 
 __all__ = [
     "CheckReport",
@@ -280,7 +281,8 @@ class _Checker:
         cone = ConeRule(m, d, tally)
 
         checked_waypoints = 0
-        makes = breaks = 0
+        # 8. counts from the labels, by the one definition of them
+        makes, breaks, _strata = walk_counts([wp.active for wp in plan.waypoints])
         prev: tuple[np.ndarray, Gaps] | None = None
         qpos: np.ndarray | None = None
         for k, wp in enumerate(plan.waypoints):
@@ -289,11 +291,6 @@ class _Checker:
                 self.bad(f"waypoint 0: move is '{wp.move}', the first waypoint's must be 'start'")
             elif k > 0 and wp.move not in _MOVES:
                 self.bad(f"waypoint {k}: unknown move '{wp.move}'; moves are: {', '.join(_MOVES)}")
-            # 8. counts from the labels
-            if k > 0:
-                before = set(plan.waypoints[k - 1].active)
-                makes += len(set(wp.active) - before)
-                breaks += len(before - set(wp.active))
             # 1. configuration
             qpos = rules.check_qpos(k, wp.qpos)
             if k == 0 and qpos is not None and self.start is not None:
