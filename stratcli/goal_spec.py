@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 
 from stratcli.names import SCALAR, Resolver, fail, listing, unknown
-from stratcli.pairs import PairSpec
+from stratcli.pairs import PairSpec, side_kind
 from stratcli.task import Task
 
 __all__ = ["GoalSpec", "check_goal_clear", "resolve_goal"]
@@ -175,20 +175,9 @@ def check_goal_clear(
     undo. Only apart pairs between the object and fixed bodies are asked: the robot can
     always move out of the way."""
     model = r.model
-    dof_body = model.dof_bodyid
-    passive = set(int(d) for d in passive_dofs)
-
-    def movers(body: int) -> set[int]:
-        out: set[int] = set()
-        b = body
-        while b > 0:
-            out |= {int(d) for d in np.flatnonzero(dof_body == b)}
-            b = int(model.body_parentid[b])
-        return out
 
     def kind(geoms: Sequence[int]) -> str:
-        dofs: set[int] = set().union(*(movers(int(model.geom_bodyid[g])) for g in geoms))
-        return "fixed" if not dofs else "object" if dofs <= passive else "robot"
+        return side_kind(model, geoms, passive_dofs)
 
     data = mujoco.MjData(model)
     data.qpos[:] = _goal_qpos(model, goal, start_qpos)

@@ -9,11 +9,12 @@ from dataclasses import dataclass
 from fnmatch import fnmatchcase
 
 import mujoco
+import numpy as np
 
 from stratcli.names import Resolver, fail, listing, near
 from stratcli.task import Pair
 
-__all__ = ["PairSpec", "check_faces", "resolve_pairs"]
+__all__ = ["PairSpec", "check_faces", "check_resting_planes", "resolve_pairs", "side_kind"]
 
 
 @dataclass(frozen=True)
@@ -250,3 +251,60 @@ def check_faces(
                 f"expected box geoms on the object side (their faces are what a contact "
                 f"keeps), found {r.geom_names[others[0]]!r} on body {body!r}, which is not a box",
             )
+
+
+def side_kind(model: mujoco.MjModel, geoms: Sequence[int], passive_dofs: np.ndarray) -> str:
+    """What moves a pair's side: "fixed" (nothing), "object" (the passive joints alone) or
+    "robot" (some other joint)."""
+    passive = {int(d) for d in passive_dofs}
+    dofs: set[int] = set()
+    for g in geoms:
+        b = int(model.geom_bodyid[g])
+        while b > 0:
+            dofs |= {int(d) for d in np.flatnonzero(model.dof_bodyid == b)}
+            b = int(model.body_parentid[b])
+    return "fixed" if not dofs else "object" if dofs <= passive else "robot"
+
+
+def check_resting_planes(
+    r: Resolver,
+    pairs: Sequence[PairSpec],
+    origin: Sequence[int],
+    start_qpos: np.ndarray,
+    passive_dofs: np.ndarray,
+) -> None:
+    """Refuse an apart pair between the object and a fixed side that takes in a plane the
+    object rests on at the start (the floor of `body2: world`): the object could never be
+    apart from it, and the start would be refused; the error says how to name the
+    obstacles alone."""
+    model = r.model
+    data = mujoco.MjData(model)
+    data.qpos[:] = start_qpos
+    mujoco.mj_kinematics(model, data)
+    plane = int(mujoco.mjtGeom.mjGEOM_PLANE)
+    for p, entry in zip(pairs, origin, strict=True):
+        if p.contact:
+            continue
+        for n, fixed, obj in ((2, p.geom_ids2, p.geom_ids1), (1, p.geom_ids1, p.geom_ids2)):
+            if side_kind(model, fixed, passive_dofs) != "fixed":
+                continue
+            if side_kind(model, obj, passive_dofs) != "object":
+                continue
+            for g in (g for g in fixed if int(model.geom_type[g]) == plane):
+                gap = min(mujoco.mj_geomDistance(model, data, g, o, 1.0, None) for o in obj)
+                if gap > 1e-6:
+                    continue
+                rest = [model.geom(h).name or f"geom {h}" for h in fixed if h != g]
+                hint = (
+                    f"name the obstacles alone with `geoms{n}` (the side's other geoms: "
+                    f"{listing(rest)})"
+                    if rest
+                    else "leave the plane out of the pair"
+                )
+                raise fail(
+                    r.where(f"pairs[{entry}].body{n}"),
+                    f"expected the object clear of an apart pair's geoms at the start, found "
+                    f"pair {p.name!r} ({p.body1} / {p.body2}, kind: apart) takes in the plane "
+                    f"{model.geom(g).name or f'geom {g}'!r}, which the object rests on (gap "
+                    f"{gap:.3g} m); {hint}",
+                )

@@ -30,7 +30,7 @@ from stratcli.model import (
     task_spec,
 )
 from stratcli.names import SCALAR, Resolver, fail, listing, object_names, unknown
-from stratcli.pairs import PairSpec, check_faces, resolve_pairs
+from stratcli.pairs import PairSpec, check_faces, check_resting_planes, resolve_pairs
 from stratcli.task import Physics, Task, load_task
 
 __all__ = [
@@ -207,6 +207,7 @@ def build_scene(task: Task, task_path: str | os.PathLike[str]) -> Scene:
             f"{listing(support)}), found {task.min_contacts}; the object could never move",
         )
     start_qpos = _resolve_start(r, task, locked)
+    check_resting_planes(r, pairs, origin, start_qpos, passive_dofs)
     goal = resolve_goal(r, task, passive, start_qpos, pairs, entry_pairs)
     check_goal_clear(r, goal, start_qpos, pairs, passive_dofs)
     return Scene(

@@ -858,3 +858,55 @@ def test_a_yaw_without_its_tolerance_is_an_error_naming_the_key() -> None:
     text = str(info.value)
     assert "goal.se2.yaw_tol_deg: expected both yaw_deg and yaw_tol_deg" in text, text
     assert "position-only" in text, text
+
+
+WORLD_WALL = """
+<mujoco>
+  <worldbody>
+    <geom name="floor" type="plane" size="1 1 0.01"/>
+    <geom name="wall" type="box" size="0.02 0.2 0.03" pos="0.3 0 0.03"/>
+    <body name="pusher" pos="0 0 0.011">
+      <joint name="px" type="slide" axis="1 0 0" range="-0.5 0.5"/>
+      <joint name="py" type="slide" axis="0 1 0" range="-0.5 0.5"/>
+      <geom name="pusher" type="sphere" size="0.01"/>
+    </body>
+    <body name="block" pos="0 0 0.025">
+      <joint name="bx" type="slide" axis="1 0 0" range="-0.5 0.5"/>
+      <joint name="by" type="slide" axis="0 1 0" range="-0.5 0.5"/>
+      <joint name="byaw" type="hinge" axis="0 0 1"/>
+      <geom name="block" type="box" size="0.05 0.025 0.025"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def _world_wall_task(tmp_path: Path) -> dict[str, Any]:
+    (tmp_path / "scene.xml").write_text(WORLD_WALL)
+    return {
+        "name": "world_wall",
+        "model": {"mjcf": "scene.xml"},
+        "passive": ["bx", "by", "byaw"],
+        "pairs": [
+            {"name": "push", "body1": "pusher", "body2": "block", "support": True},
+            {"body1": "block", "body2": "world", "kind": "apart"},
+        ],
+        "start": {"qpos": {"px": -0.2, "py": 0.0, "bx": 0.0, "by": 0.0, "byaw": 0.0}},
+        "goal": {"se2": {"joints": ["bx", "by", "byaw"], "x": 0.1, "y": 0.0, "pos_tol": 0.02}},
+    }
+
+
+def test_an_apart_pair_with_the_floor_the_object_rests_on_is_refused(tmp_path: Path) -> None:
+    """`body2: world` takes in the world's plane: the block resting on it can never be
+    apart from it. Refused when the task loads, naming the key, the plane and the way out."""
+    message = task_error(_world_wall_task(tmp_path), tmp_path)
+    assert "pairs[1].body2:" in message
+    assert "takes in the plane 'floor', which the object rests on" in message
+    assert "name the obstacles alone with `geoms2` (the side's other geoms: 'wall')" in message
+
+
+def test_an_apart_pair_naming_the_obstacles_alone_loads(tmp_path: Path) -> None:
+    data = _world_wall_task(tmp_path)
+    data["pairs"][1]["geoms2"] = ["wall"]
+    scene = build(data, tmp_path)
+    assert [scene.model.geom(g).name for g in scene.pairs[1].geom_ids2] == ["wall"]
