@@ -14,12 +14,13 @@ import numpy as np
 
 from stratcli.plan import Plan
 
-__all__ = ["Camera", "pose", "fit_camera"]
+__all__ = ["Camera", "pose", "fit_camera", "passive_bodies"]
 
 
 @dataclass(frozen=True)
 class Camera:
-    """A free camera. Left as None, `lookat` and `distance` are fitted to the plan.
+    """A free camera. Left as None, `lookat` and `distance` are fitted to the plan, and
+    the angles chosen where the object shows best (`stratcli.view.choose_view`).
 
     Attributes:
         azimuth: Heading of the camera about the world z axis [deg]; 90 looks along +y.
@@ -31,13 +32,14 @@ class Camera:
             touch near them (a floor, a wall, a table).
     """
 
-    azimuth: float = 90.0
-    elevation: float = -55.0
+    azimuth: float | None = None
+    elevation: float | None = None
     distance: float | None = None
     lookat: tuple[float, float, float] | None = None
 
 
-def _passive_bodies(plan: Plan, model: mujoco.MjModel) -> list[int]:
+def passive_bodies(plan: Plan, model: mujoco.MjModel) -> list[int]:
+    """The bodies the plan's passive joints move (the object)."""
     bodies = []
     for name in plan.passive_joints:
         j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
@@ -111,7 +113,9 @@ def fit_camera(
     """
     cam = mujoco.MjvCamera()
     mujoco.mjv_defaultFreeCamera(model, cam)
-    cam.azimuth, cam.elevation = camera.azimuth, camera.elevation
+    az_deg = 90.0 if camera.azimuth is None else camera.azimuth
+    el_deg = -55.0 if camera.elevation is None else camera.elevation
+    cam.azimuth, cam.elevation = az_deg, el_deg
     data = mujoco.MjData(model)
     step = max(1, len(plan.waypoints) // 50)  # 50 poses are plenty to bound the motion
     poses = [*plan.waypoints[::step], plan.waypoints[-1]]
@@ -120,7 +124,7 @@ def fit_camera(
         pose(model, data, wp.qpos)
         body_pos.append(data.xpos.copy())
     moving = np.flatnonzero(np.ptp(np.asarray(body_pos), axis=0).max(axis=1) > 1e-6)
-    active = sorted({*_passive_bodies(plan, model), *(int(b) for b in moving)})
+    active = sorted({*passive_bodies(plan, model), *(int(b) for b in moving)})
     still = sorted(set(_pair_bodies(plan, model)) - set(active))
     pts = _corners(model, data, poses, _shown_geoms(model, active))
     if still:
@@ -142,7 +146,7 @@ def fit_camera(
     if camera.distance is not None:
         cam.distance = camera.distance
         return cam
-    az, el = math.radians(camera.azimuth), math.radians(camera.elevation)
+    az, el = math.radians(az_deg), math.radians(el_deg)
     forward = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
     up = np.array([-math.sin(el) * math.cos(az), -math.sin(el) * math.sin(az), math.cos(el)])
     right = np.cross(forward, up)

@@ -62,11 +62,19 @@ def render(
     width: Annotated[int, typer.Option(help="width of one frame [px]")] = 480,
     height: Annotated[int, typer.Option(help="height of one frame [px]")] = 360,
     azimuth: Annotated[
-        float, typer.Option(help="camera heading about the world z axis [deg]; 90 looks along +y")
-    ] = 90.0,
+        float | None,
+        typer.Option(
+            help="camera heading about the world z axis [deg]; 90 looks along +y (default: "
+            "the first of a few views that shows the object unhidden by the robot)"
+        ),
+    ] = None,
     elevation: Annotated[
-        float, typer.Option(help="camera angle above the horizon [deg]; -90 looks straight down")
-    ] = -55.0,
+        float | None,
+        typer.Option(
+            help="camera angle above the horizon [deg]; -90 looks straight down (default: "
+            "chosen with the azimuth; -55 where only the azimuth is given)"
+        ),
+    ] = None,
     distance: Annotated[
         float | None,
         typer.Option(

@@ -30,6 +30,7 @@ from stratcli.errors import PlanError, StratError
 from stratcli.fileio import atomic_write_bytes
 from stratcli.gl import gl_backend, open_renderer
 from stratcli.plan import Plan, plan_model_path
+from stratcli.view import choose_view, scene_option
 
 __all__ = [
     "VIDEO_SUFFIXES",
@@ -155,11 +156,12 @@ def _draw(renderer: mujoco.Renderer, data: mujoco.MjData, cam: mujoco.MjvCamera)
     Pixels that no geom covers are found from a second, segmentation pass (object id -1):
     a model without a skybox would otherwise be drawn on black.
     """
-    renderer.update_scene(data, camera=cam)
+    opt = scene_option()
+    renderer.update_scene(data, camera=cam, scene_option=opt)
     rgb = renderer.render().copy()  # (H, W, 3) uint8
     renderer.enable_segmentation_rendering()
     try:
-        renderer.update_scene(data, camera=cam)
+        renderer.update_scene(data, camera=cam, scene_option=opt)
         seg = renderer.render()  # (H, W, 2): object id and type; id -1 is the background
     finally:
         renderer.disable_segmentation_rendering()
@@ -176,15 +178,25 @@ def _font(height: int) -> Any:
         return ImageFont.load_default()
 
 
-def _label(frame: np.ndarray, text: str, font: Any) -> np.ndarray:
-    """`frame` with `text` on a dark band in its top-left corner."""
+def _band(font: Any) -> int:
+    """The height of the caption band above a frame [px]."""
     from PIL import Image, ImageDraw
 
-    img = Image.fromarray(frame)
-    draw = ImageDraw.Draw(img)
-    left, top, right, bottom = draw.textbbox((6, 4), text, font=font)
-    draw.rectangle((left - 4, top - 3, right + 4, bottom + 3), fill=(20, 20, 20))
-    draw.text((6, 4), text, fill=(255, 255, 255), font=font)
+    _left, top, _right, bottom = ImageDraw.Draw(Image.new("RGB", (8, 8))).textbbox(
+        (0, 0), "waypoint 0/0 |A| (make)", font=font
+    )
+    return int(bottom - min(top, 0)) + 8
+
+
+def _label(frame: np.ndarray, text: str, font: Any, band: int) -> np.ndarray:
+    """`frame` below a dark band of `band` pixels that carries `text`: the caption never
+    covers the scene."""
+    from PIL import Image, ImageDraw
+
+    h, w = frame.shape[:2]
+    img = Image.new("RGB", (w, h + band), (20, 20, 20))
+    img.paste(Image.fromarray(frame), (0, band))
+    ImageDraw.Draw(img).text((6, 4), text, fill=(255, 255, 255), font=font)
     return np.asarray(img)
 
 
@@ -236,18 +248,20 @@ def render_storyboard(
     _check_size(width, height, frames)
     plan, model = load_plan_model(plan_path)
     picks = storyboard_waypoints(path_lengths(plan, model), frames)
-    cam = fit_camera(camera or Camera(), plan, model, width / height)
-    data = mujoco.MjData(model)
     font = _font(height)
+    band = _band(font) if labels else 0
+    aspect = width / (height - band)
+    cam = fit_camera(choose_view(camera or Camera(), plan, model, aspect), plan, model, aspect)
+    data = mujoco.MjData(model)
     n = len(picks)
     sheet = np.full((height, n * width + (n - 1) * _GAP, 3), 255, dtype=np.uint8)
-    renderer = open_renderer(model, width, height)
+    renderer = open_renderer(model, width, height - band)
     try:
         for i, k in enumerate(picks):
             pose(model, data, plan.waypoints[k].qpos)
             img = _draw(renderer, data, cam)
             if labels:
-                img = _label(img, _caption(plan, k), font)
+                img = _label(img, _caption(plan, k), font, band)
             x = i * (width + _GAP)
             sheet[:, x : x + width] = img
     finally:
@@ -364,13 +378,15 @@ def render_video(
     if not fps > 0 or not duration > 0:
         raise StratError(f"--fps and --duration must be positive, found {fps:g} and {duration:g}")
     plan, model = load_plan_model(plan_path)
-    cam = fit_camera(camera or Camera(), plan, model, width / height)
-    data = mujoco.MjData(model)
     font = _font(height)
+    band = _band(font) if labels else 0
+    aspect = width / (height - band)
+    cam = fit_camera(choose_view(camera or Camera(), plan, model, aspect), plan, model, aspect)
+    data = mujoco.MjData(model)
     count = max(2, round(duration * fps))
     hold = round(_HOLD_S * fps)
     pad = (height % 2, width % 2) if suffix == ".mp4" else (0, 0)
-    renderer = open_renderer(model, width, height)
+    renderer = open_renderer(model, width, height - band)
     n = 0
     try:
         with _replacing(target) as tmp:
@@ -380,7 +396,7 @@ def render_video(
                     pose(model, data, q)
                     img = _draw(renderer, data, cam)
                     if labels:
-                        img = _label(img, _caption(plan, k), font)
+                        img = _label(img, _caption(plan, k), font, band)
                     if any(pad):
                         img = np.pad(img, ((0, pad[0]), (0, pad[1]), (0, 0)), mode="edge")
                     for _ in range(1 + (hold if n == count - 1 else 0)):

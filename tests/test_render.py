@@ -297,3 +297,99 @@ def test_view_help() -> None:
     assert result.exit_code == 0, result.output
     text = flat(result)
     assert "PLAN" in text and "--duration" in text and "--loop" in text and "display" in text
+
+
+# ---------------------------------------------------------------------------------------
+# what a frame shows: the object in view, no sites, the caption above the scene
+
+# A red block (the object) behind a tall grey slab (a "robot" arm) seen from -y, the view
+# the default camera starts from; a green site above the block; a floor.
+OCCLUDED = """
+<mujoco>
+  <visual><global fovy="45"/></visual>
+  <worldbody>
+    <light pos="0 0 3" dir="0 0 -1"/>
+    <geom name="floor" type="plane" size="1 1 0.01" rgba="0.9 0.9 0.9 1"/>
+    <body name="arm" pos="0 -0.12 0.3">
+      <joint name="ax" type="slide" axis="1 0 0" range="-1 1"/>
+      <geom name="arm" type="box" size="0.2 0.02 0.3" rgba="0.5 0.5 0.5 1"/>
+    </body>
+    <body name="block" pos="0 0 0.05">
+      <joint name="bx" type="slide" axis="1 0 0" range="-1 1"/>
+      <geom name="block" type="box" size="0.05 0.05 0.05" rgba="1 0 0 1"/>
+      <site name="mount" pos="0 0 0.12" size="0.04" rgba="0 1 0 1"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+@pytest.fixture(scope="module")
+def occluded(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from test_check import make_plan, record, wp
+
+    from stratcli.plan import GoalRecord, JointGoalRecord, save_plan
+
+    folder = tmp_path_factory.mktemp("occluded")
+    plan = make_plan(
+        [wp([0.0, 0.0], [], "start"), wp([0.02, 0.02], [], "free")],
+        [record(OCCLUDED, "push", "arm", "block", support=True)],
+        GoalRecord(
+            joints=[JointGoalRecord(joint="bx", qposadr=1, value=0.02, tol=0.01, angle=False)]
+        ),
+        passive_joints=["bx"],
+    )
+    path = folder / "plan.json"
+    save_plan(plan, path, OCCLUDED)
+    return path
+
+
+def _frame(path: Path) -> np.ndarray:
+    from PIL import Image
+
+    return np.asarray(Image.open(path).convert("RGB")).astype(int)
+
+
+def _red(img: np.ndarray) -> int:
+    """Pixels of the red block (lit or shaded: red well above green and blue)."""
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    return int(np.count_nonzero((r > 80) & (r > 2 * g + 20) & (r > 2 * b + 20)))
+
+
+def test_the_default_view_shows_an_object_the_robot_would_hide(
+    occluded: Path, gl: str, tmp_path: Path
+) -> None:
+    hidden = render_storyboard(
+        occluded, tmp_path / "side.png", frames=1, width=160, height=120, labels=False,
+        camera=Camera(azimuth=90.0, elevation=-20.0),
+    )  # fmt: skip
+    chosen = render_storyboard(
+        occluded, tmp_path / "auto.png", frames=1, width=160, height=120, labels=False
+    )
+    assert _red(_frame(hidden.path)) < 20  # behind the slab from the side
+    assert _red(_frame(chosen.path)) > 100  # the chosen view sees it
+
+
+def test_sites_are_not_drawn(occluded: Path, gl: str, tmp_path: Path) -> None:
+    out = render_storyboard(
+        occluded, tmp_path / "top.png", frames=1, width=160, height=120, labels=False,
+        camera=Camera(azimuth=90.0, elevation=-89.0),
+    )  # fmt: skip
+    img = _frame(out.path)
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    assert np.count_nonzero((g > 120) & (g > r + 60) & (g > b + 60)) == 0  # no green site
+    assert _red(img) > 100  # the block under it is drawn
+
+
+def test_the_caption_sits_above_the_scene(occluded: Path, gl: str, tmp_path: Path) -> None:
+    out = render_storyboard(
+        occluded, tmp_path / "label.png", frames=1, width=160, height=120,
+        camera=Camera(azimuth=90.0, elevation=-89.0, distance=0.2),
+    )  # fmt: skip
+    img = _frame(out.path)
+    assert img.shape[:2] == (120, 160)
+    dark = np.all(img == 20, axis=2).mean(axis=1)  # per row, the share of caption-band pixels
+    band = int(np.argmax(dark < 0.5))  # the first row of the scene
+    assert band > 8 and dark[:band].min() >= 0.5
+    assert _red(img[:band]) == 0  # the block, filling the view, is never under the caption
+    assert _red(img[band:]) > 500
