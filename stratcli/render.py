@@ -178,14 +178,16 @@ def _font(height: int) -> Any:
         return ImageFont.load_default()
 
 
-def _band(font: Any) -> int:
-    """The height of the caption band above a frame [px]."""
+def _band(font: Any, height: int) -> int:
+    """The height of the caption band above a frame [px]: 0 (no caption) where it would
+    take more than half of the frame's `height`."""
     from PIL import Image, ImageDraw
 
     _left, top, _right, bottom = ImageDraw.Draw(Image.new("RGB", (8, 8))).textbbox(
         (0, 0), "waypoint 0/0 |A| (make)", font=font
     )
-    return int(bottom - min(top, 0)) + 8
+    band = int(bottom - min(top, 0)) + 8
+    return band if 2 * band <= height else 0
 
 
 def _label(frame: np.ndarray, text: str, font: Any, band: int) -> np.ndarray:
@@ -236,7 +238,8 @@ def render_storyboard(
         width: Width of one frame [px].
         height: Height of one frame [px].
         camera: The camera (default: `Camera()`, fitted to the plan).
-        labels: Write the waypoint label on each frame.
+        labels: Write the waypoint label in a band above each frame (none where the band
+            would take more than half of a frame).
 
     Returns:
         What was written.
@@ -249,7 +252,7 @@ def render_storyboard(
     plan, model = load_plan_model(plan_path)
     picks = storyboard_waypoints(path_lengths(plan, model), frames)
     font = _font(height)
-    band = _band(font) if labels else 0
+    band = _band(font, height) if labels else 0
     aspect = width / (height - band)
     cam = fit_camera(choose_view(camera or Camera(), plan, model, aspect), plan, model, aspect)
     data = mujoco.MjData(model)
@@ -260,7 +263,7 @@ def render_storyboard(
         for i, k in enumerate(picks):
             pose(model, data, plan.waypoints[k].qpos)
             img = _draw(renderer, data, cam)
-            if labels:
+            if band:
                 img = _label(img, _caption(plan, k), font, band)
             x = i * (width + _GAP)
             sheet[:, x : x + width] = img
@@ -357,7 +360,8 @@ def render_video(
         width: Frame width [px].
         height: Frame height [px].
         camera: The camera (default: `Camera()`, fitted to the plan).
-        labels: Write the waypoint label on each frame.
+        labels: Write the waypoint label in a band above each frame (none where the band
+            would take more than half of a frame).
 
     Returns:
         What was written.
@@ -379,7 +383,7 @@ def render_video(
         raise StratError(f"--fps and --duration must be positive, found {fps:g} and {duration:g}")
     plan, model = load_plan_model(plan_path)
     font = _font(height)
-    band = _band(font) if labels else 0
+    band = _band(font, height) if labels else 0
     aspect = width / (height - band)
     cam = fit_camera(choose_view(camera or Camera(), plan, model, aspect), plan, model, aspect)
     data = mujoco.MjData(model)
@@ -395,7 +399,7 @@ def render_video(
                 for q, k in _samples(plan, model, count):
                     pose(model, data, q)
                     img = _draw(renderer, data, cam)
-                    if labels:
+                    if band:
                         img = _label(img, _caption(plan, k), font, band)
                     if any(pad):
                         img = np.pad(img, ((0, pad[0]), (0, pad[1]), (0, 0)), mode="edge")
