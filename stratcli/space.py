@@ -22,6 +22,7 @@ import numpy as np
 from stratcli.cone import Cones
 from stratcli.config import PlannerConfig
 from stratcli.distance import Geometry
+from stratcli.errors import PlanningError, StratError
 from stratcli.faces import KeptFaces
 from stratcli.goal import Goal
 from stratcli.metric import Metric
@@ -134,7 +135,7 @@ class StratifiedSpace:
         self.proj.levers = topo.levers(metric.random_config)
         self.cones = Cones(topo, metric, self.proj, scene)
         self.push_alignment = self.cones.push_alignment
-        self.rollout = Rollout(scene) if cfg.mechanics == "simulated" else None
+        self.rollout = _rollout(scene) if cfg.mechanics == "simulated" else None
         self.geodesic = Geodesic(
             topo, metric, self.proj, self.cones, self.faces, self.goal, cfg, self.rollout
         )
@@ -213,3 +214,18 @@ class StratifiedSpace:
             if (p.contact and phi[i] < -self.contact_tol) or (not p.contact and phi[i] <= 0):
                 bad.append((i, float(phi[i])))
         return bad
+
+
+def _rollout(scene: Scene) -> Rollout:
+    """The push physics of `mechanics: simulated`.
+
+    Raises:
+        PlanningError: the task's object is one the replay does not model.
+    """
+    try:
+        return Rollout(scene)
+    except StratError as exc:
+        raise PlanningError(
+            f"{scene.task_path}: planner.mechanics: simulated steps pushes in strat simulate's "
+            f"physics, which cannot take this task: {exc}; use mechanics: kinematic"
+        ) from None

@@ -117,3 +117,19 @@ def test_a_simulated_push_follows_physics_step_by_step(tmp_path: Path) -> None:
     seg_k = kinematic.within(kinematic.state_at(start.q), target, max_steps=6, drive_object=True)
     assert seg_k.waypoints
     assert not np.allclose(seg_k.waypoints[0].state.q, seg.waypoints[0].state.q, atol=1e-4)
+
+
+def test_a_task_the_replay_cannot_take_is_refused_naming_the_key(tmp_path: Path) -> None:
+    """No passive object (point2d): there is nothing for physics to move."""
+    import yaml
+
+    from stratcli.errors import PlanningError
+
+    root = Path(__file__).resolve().parents[1] / "tasks"
+    task = yaml.safe_load((root / "point2d.yaml").read_text())
+    task["model"]["mjcf"] = str(root / task["model"]["mjcf"])
+    task["planner"]["mechanics"] = "simulated"
+    path = tmp_path / "point2d_simulated.yaml"
+    path.write_text(yaml.safe_dump(task))
+    with pytest.raises(PlanningError, match="planner.mechanics: simulated .* no passive joints"):
+        StratifiedSpace(load_scene(path))
