@@ -26,9 +26,7 @@ goal:
     pos_tol: 0.02
     yaw_tol_deg: 10
 planner:
-  step: 0.01
   time_limit: 60.0
-  max_nodes: 60000
 physics:
   contact_friction: 1.0  # the pusher's high-friction tip: it sticks
 seed: 0
