@@ -8,6 +8,7 @@ contact point.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +30,9 @@ def point2d() -> StratifiedSpace:
 
 @pytest.fixture(scope="module")
 def push() -> StratifiedSpace:
-    return StratifiedSpace(load_scene(TASKS / "planar_push.yaml"))
+    """planar_push with 1 cm steps (the counts below are of such steps)."""
+    scene = load_scene(TASKS / "planar_push.yaml")
+    return StratifiedSpace(replace(scene, planner=scene.planner.model_copy(update={"step": 0.01})))
 
 
 def dimension(space: StratifiedSpace, state: State) -> int:

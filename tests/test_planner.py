@@ -242,8 +242,11 @@ def test_a_touch_whose_push_cannot_start_is_not_approached(probe: bool) -> None:
 
 
 def _restarting(restart_nodes: int) -> StratifiedSpace:
+    """planar_push with 1 cm steps (its trees grow past 50 nodes so) and `restart_nodes`."""
     scene = load_scene(TASKS / "planar_push.yaml")
-    cfg = scene.planner.model_copy(update={"restart_nodes": restart_nodes})
+    cfg = scene.planner.model_copy(
+        update={"restart_nodes": restart_nodes, "step": 0.01, "max_nodes": 60000}
+    )
     return StratifiedSpace(dataclasses.replace(scene, planner=cfg))
 
 
@@ -469,7 +472,9 @@ def test_an_approach_stopped_short_makes_its_contact_only_where_the_cone_admits(
     a contact would pull the block, so none is made: a make from far short of the
     pre-contact pose lands elsewhere than the placement (T-block: the push after 87 of 182
     such makes was refused at its first step)."""
-    space = StratifiedSpace(load_scene(TASKS / "planar_push.yaml"))
+    scene = load_scene(TASKS / "planar_push.yaml")  # with 1 cm steps: 1 cm is two of them
+    cfg = scene.planner.model_copy(update={"step": 0.01})
+    space = StratifiedSpace(dataclasses.replace(scene, planner=cfg))
     m = space.model
     ix, iy = (m.joint(j).qposadr[0] for j in ("pusher_x", "pusher_y"))
     bx, by = (m.joint(j).qposadr[0] for j in ("block_x", "block_y"))
