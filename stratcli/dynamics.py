@@ -244,6 +244,14 @@ class Dynamics:
                 d.qpos[a : a + size] = qpos[a0 : a0 + size]
         d.qvel[:] = 0.0
 
+    def rest_at(self, qpos: np.ndarray) -> None:
+        """Start the sim afresh with robot and object where the planning qpos puts them,
+        at rest."""
+        mujoco.mj_resetData(self.m, self.d)
+        self.drive(qpos, np.zeros(self.m0.nv))
+        self.set_object(qpos)
+        mujoco.mj_forward(self.m, self.d)
+
     def drive(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
         """Set the robot's joints to qpos and qvel (planning model's layout)."""
         d = self.d

@@ -16,7 +16,7 @@ from stratcli.config import PlannerConfig
 from stratcli.faces import KeptFaces
 from stratcli.metric import Metric
 from stratcli.projection import Projector
-from stratcli.stratum import Anchor, pin_rows, stack_rows, tangent_projector
+from stratcli.stratum import Anchor, anchor_gap, pin_rows, stack_rows, tangent_projector
 from stratcli.topology import Topology
 from stratcli.tree import Segment, State, Waypoint
 from stratcli.within import Refiner
@@ -216,10 +216,7 @@ class Moves:
     def _pin_apart(self, anchor: Anchor) -> bool:
         """Whether a sticking anchor's recorded points are more than contact_tol apart at
         the geometry's current state (`strat check` refuses such a contact labelled held)."""
-        geo = self.geo
-        b1, b2 = int(geo.body1[anchor.pair]), int(geo.body2[anchor.pair])
-        h = geo.to_world(b1, anchor.local1) - geo.to_world(b2, anchor.local2)
-        return float(np.sqrt(h @ h)) > 0.99 * self.contact_tol
+        return anchor_gap(self.geo, anchor) > 0.99 * self.contact_tol
 
     def _slip_rows(self, pair: int, anchor: Anchor, cols: np.ndarray) -> np.ndarray:
         """(<= 2, len(cols)): the velocity of a sticking pair's recorded points apart from

@@ -18,6 +18,7 @@ from stratcli.config import PlannerConfig
 from stratcli.dynamics import QPOS_SIZE, Dynamics, PairGeoms
 from stratcli.projection import Projection, Projector
 from stratcli.scene import Scene
+from stratcli.stratum import anchor_gap
 from stratcli.tree import Anchor, State, Waypoint
 
 __all__ = ["Rollout"]
@@ -77,12 +78,8 @@ class Rollout:
         contact = proj.contact
         if np.any(phi[contact & ~held] <= proj.contact_tol) or np.any(phi[~contact] <= 0.0):
             return None
-        geo = proj.geo
-        for a in anchors:
-            b1, b2 = int(geo.body1[a.pair]), int(geo.body2[a.pair])
-            gap = geo.to_world(b1, a.local1) - geo.to_world(b2, a.local2)
-            if float(np.sqrt(gap @ gap)) > tol:
-                return None
+        if any(anchor_gap(proj.geo, a) > tol for a in anchors):
+            return None
         return Projection(q, True, 0, 0.0, active, anchors)
 
     def push(self, q0: np.ndarray, q1: np.ndarray) -> np.ndarray | None:
@@ -91,10 +88,7 @@ class Rollout:
         where the simulation blew up."""
         dyn = self.dyn
         m, d = dyn.m, dyn.d
-        mujoco.mj_resetData(m, d)
-        dyn.drive(q0, np.zeros(self.m0.nv))
-        dyn.set_object(q0)
-        mujoco.mj_forward(m, d)
+        dyn.rest_at(q0)
         steps = dyn.move(q0, q1, touching=True)
         if steps is None:
             return None

@@ -184,10 +184,7 @@ class _Replay:
         dyn = self.dyn
         m, d, m0 = dyn.m, dyn.d, dyn.m0
         wps = [np.array(w.qpos, dtype=float) for w in self.plan.waypoints]
-        mujoco.mj_resetData(m, d)
-        dyn.drive(wps[0], np.zeros(m0.nv))
-        dyn.set_object(wps[0])
-        mujoco.mj_forward(m, d)
+        dyn.rest_at(wps[0])
         dt = self.physics.timestep
         t = 0.0
         worst = (0.0, 0.0, 0)

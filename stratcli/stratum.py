@@ -15,6 +15,7 @@ __all__ = [
     "Rows",
     "stack_rows",
     "pin_rows",
+    "anchor_gap",
     "tangent_projector",
     "licq_rank",
 ]
@@ -74,6 +75,14 @@ def pin_rows(geo: Geometry, anchor: Anchor, cols: np.ndarray) -> tuple[np.ndarra
     w2 = geo.to_world(b2, anchor.local2)
     J = geo.point_jacobian(b1, w1) - geo.point_jacobian(b2, w2)
     return w1 - w2, J[:, cols]
+
+
+def anchor_gap(geo: Geometry, anchor: Anchor) -> float:
+    """How far apart a sticking anchor's recorded points are at the geometry's current
+    state [m]."""
+    b1, b2 = int(geo.body1[anchor.pair]), int(geo.body2[anchor.pair])
+    h = geo.to_world(b1, anchor.local1) - geo.to_world(b2, anchor.local2)
+    return float(np.sqrt(h @ h))
 
 
 def licq_rank(J: np.ndarray, *, rtol: float = 1e-8) -> int:

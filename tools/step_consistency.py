@@ -14,7 +14,6 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
 from stratcli.plan import load_plan, plan_model_path
@@ -25,7 +24,6 @@ def step_errors(path: Path) -> np.ndarray:
     """(k, 2): each push step's position [mm] and angle [deg] error, replayed alone."""
     plan = load_plan(path)
     dyn = _Replay(plan, plan_model_path(plan, path), physics_of(plan, path)).dyn
-    m, d, m0 = dyn.m, dyn.d, dyn.m0
     wps = [np.array(w.qpos) for w in plan.waypoints]
     out = []
     for k in range(1, len(wps)):
@@ -33,10 +31,7 @@ def step_errors(path: Path) -> np.ndarray:
         moved = float(np.linalg.norm(dyn.pose0(wps[k])[0] - dyn.pose0(wps[k - 1])[0]))
         if not (a.active and b.active) or moved < 1e-6:
             continue
-        mujoco.mj_resetData(m, d)
-        dyn.drive(wps[k - 1], np.zeros(m0.nv))
-        dyn.set_object(wps[k - 1])
-        mujoco.mj_forward(m, d)
+        dyn.rest_at(wps[k - 1])
         dyn.move(wps[k - 1], wps[k], True)
         pos, quat = dyn.object_pose()
         want_pos, want_quat = dyn.pose0(wps[k])
