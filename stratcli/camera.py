@@ -14,7 +14,7 @@ import numpy as np
 
 from stratcli.plan import Plan
 
-__all__ = ["Camera", "pose", "fit_camera", "passive_bodies"]
+__all__ = ["Camera", "pose", "fit_camera", "passive_bodies", "shown_geoms", "corners"]
 
 
 @dataclass(frozen=True)
@@ -67,7 +67,7 @@ def _pair_bodies(plan: Plan, model: mujoco.MjModel) -> list[int]:
     return sorted({int(b) for b in ids if b > 0})
 
 
-def _shown_geoms(model: mujoco.MjModel, bodies: Sequence[int]) -> np.ndarray:
+def shown_geoms(model: mujoco.MjModel, bodies: Sequence[int]) -> np.ndarray:
     """Geoms of `bodies` that the renderer draws: groups 0-2 (MuJoCo's default), not
     transparent, and not planes (which are infinite)."""
     keep = np.isin(model.geom_bodyid, bodies)
@@ -80,7 +80,7 @@ def _shown_geoms(model: mujoco.MjModel, bodies: Sequence[int]) -> np.ndarray:
 _SIGNS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])  # (8, 3)
 
 
-def _corners(
+def corners(
     model: mujoco.MjModel, data: mujoco.MjData, poses: Sequence[Any], geoms: np.ndarray
 ) -> np.ndarray:
     """The world corners of each geom's bounding box at each pose: (P * G * 8, 3) [m]."""
@@ -95,7 +95,11 @@ def _corners(
 
 
 def fit_camera(
-    camera: Camera, plan: Plan, model: mujoco.MjModel, aspect: float
+    camera: Camera,
+    plan: Plan,
+    model: mujoco.MjModel,
+    aspect: float,
+    extra: np.ndarray | None = None,
 ) -> mujoco.MjvCamera:
     """The free camera of `camera`, with lookat and distance fitted to the plan.
 
@@ -110,6 +114,8 @@ def fit_camera(
         plan: The plan, posed at up to 50 of its waypoints.
         model: Its model.
         aspect: Image width over height.
+        extra: More world points to keep in view, (N, 3) [m] (where a replay took the
+            object).
     """
     cam = mujoco.MjvCamera()
     mujoco.mjv_defaultFreeCamera(model, cam)
@@ -126,16 +132,18 @@ def fit_camera(
     moving = np.flatnonzero(np.ptp(np.asarray(body_pos), axis=0).max(axis=1) > 1e-6)
     active = sorted({*passive_bodies(plan, model), *(int(b) for b in moving)})
     still = sorted(set(_pair_bodies(plan, model)) - set(active))
-    pts = _corners(model, data, poses, _shown_geoms(model, active))
+    pts = corners(model, data, poses, shown_geoms(model, active))
+    if extra is not None and len(extra):
+        pts = np.concatenate([pts, np.asarray(extra, dtype=float).reshape(-1, 3)])
     if still:
-        near = _corners(model, data, poses[:1], _shown_geoms(model, still))
+        near = corners(model, data, poses[:1], shown_geoms(model, still))
         if pts.size:  # cut to the moving box, grown by 30% of its size on each side
             lo, hi = pts.min(axis=0), pts.max(axis=0)
             grow = 0.3 * np.maximum(hi - lo, 0.05 * float(model.stat.extent))
             near = np.clip(near, lo - grow, hi + grow)
         pts = np.concatenate([pts, near])
     if pts.size == 0:
-        pts = _corners(model, data, poses[:1], _shown_geoms(model, list(range(model.nbody))))
+        pts = corners(model, data, poses[:1], shown_geoms(model, list(range(model.nbody))))
     if camera.lookat is not None:
         lookat = np.asarray(camera.lookat, dtype=float)
     elif pts.size:

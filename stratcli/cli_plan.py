@@ -9,7 +9,7 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from stratcli.cli_shared import console, fail, require
+from stratcli.cli_shared import console, err, fail, require
 from stratcli.errors import StratError
 
 # a rejected projection's reason in words (the records keep the short keys; docs/planner.md)
@@ -128,6 +128,22 @@ def simulate(
     contact_friction_scale: Annotated[
         float, typer.Option(help="multiply the robot-object friction by this")
     ] = 1.0,
+    storyboard: Annotated[
+        Path | None,
+        typer.Option(
+            help="PNG of the plan's frames (above) and the replay's at the same waypoints "
+            "(below), each saying how far physics has the object from the plan"
+        ),
+    ] = None,
+    video: Annotated[
+        Path | None,
+        typer.Option(
+            help="video of the plan (left) and the replay (right) played together; the "
+            "suffix picks the format: .mp4 or .gif"
+        ),
+    ] = None,
+    frames: Annotated[int, typer.Option(help="storyboard frames along the path")] = 6,
+    duration: Annotated[float, typer.Option(help="time the path takes in the video [s]")] = 6.0,
 ) -> None:
     """Replay a plan under MuJoCo's contact dynamics and say where the object ends.
 
@@ -137,22 +153,43 @@ def simulate(
     joint with friction and damping (docs/physics.md). The physics comes from the task's
     `physics:` section. Prints the final position and angle error against the goal,
     whether they are within its tolerances, and the largest deviation from the plan.
-    Exits 0 when the plan executes, 1 when it does not.
+    Exits 0 when the plan executes, 1 when it does not. --storyboard and --video draw
+    the replay beside the plan (offscreen, as `strat render` does).
     """
     import json
 
-    from stratcli.simulate import simulate_file
+    from stratcli.fileio import check_writable
+    from stratcli.simulate import trace_file
 
     require("--support-friction-scale", support_friction_scale, least=0.0, strict=True)
     require("--contact-friction-scale", contact_friction_scale, least=0.0, strict=True)
+    require("--frames", frames, least=1)
+    require("--duration", duration, least=0, strict=True, unit=" s")
+    drawn: list[str] = []
     try:
+        for option, target in (("--storyboard", storyboard), ("--video", video)):
+            if target is not None and target.is_dir():
+                raise StratError(f"{option} {target} is a folder; name a file in it")
+            if target is not None:
+                check_writable(target, what=f"{option[2:]} file")
         with console.status("simulating...", spinner="dots"):
-            replay = simulate_file(
+            traced = trace_file(
                 plan_file,
                 support_scale=support_friction_scale,
                 contact_scale=contact_friction_scale,
             )
-    except StratError as exc:
+        replay = traced.replay
+        if storyboard is not None or video is not None:
+            from stratcli.render_replay import render_replay_storyboard, render_replay_video
+
+            with console.status("drawing...", spinner="dots"):
+                if storyboard is not None:
+                    r = render_replay_storyboard(plan_file, traced, storyboard, frames=frames)
+                    drawn.append(f"wrote {r.path} ({r.width}x{r.height} px, {r.frames} frames)")
+                if video is not None:
+                    r = render_replay_video(plan_file, traced, video, duration=duration)
+                    drawn.append(f"wrote {r.path} ({r.width}x{r.height} px, {r.frames} frames)")
+    except (StratError, OSError) as exc:
         fail(exc)
     if json_out:
         print(json.dumps(replay.to_dict()))
@@ -188,5 +225,7 @@ def simulate(
             f"{ph['support_friction']:.3g}; {replay.duration:.3g} s simulated",
         )
         console.print(table)
+    for line in drawn:
+        (err if json_out else console).print(escape(line), highlight=False)
     if not replay.executes:
         raise typer.Exit(1)

@@ -154,6 +154,8 @@ class Dynamics:
                 pos=[0.0, 0.0, low],
                 contype=0,
                 conaffinity=0,
+                group=5,  # not drawn: the scene's own table shows where it is
+                rgba=[0.0, 0.0, 0.0, 0.0],
             )
             feet = self._feet(low)
             for k, local in enumerate(feet):

@@ -278,22 +278,38 @@ def render_storyboard(
     return Rendered(out, picks, n, sheet.shape[1], height, gl_backend())
 
 
+def stations(plan: Plan, model: mujoco.MjModel, count: int) -> Iterator[tuple[int, float]]:
+    """`count` points at constant speed along the path: the waypoint each follows, and how
+    far it is from there to the next one (0 to 1)."""
+    s = path_lengths(plan, model)
+    last = len(plan.waypoints) - 1
+    for i in range(count):
+        target = s[-1] * i / max(1, count - 1)
+        k = min(int(np.searchsorted(s, target, side="right")) - 1, last)
+        if k >= last or s[k + 1] <= s[k]:
+            yield k, 0.0
+        else:
+            yield k, float((target - s[k]) / (s[k + 1] - s[k]))
+
+
+def between(model: mujoco.MjModel, a: np.ndarray, b: np.ndarray, f: float) -> np.ndarray:
+    """The configuration a fraction `f` of the way from `a` to `b`, along the geodesic
+    `mj_integratePos` steps along."""
+    if f <= 0.0:
+        return np.asarray(a, dtype=float).copy()
+    dq = np.zeros(model.nv)
+    mujoco.mj_differentiatePos(model, dq, 1.0, a, b)
+    out = np.asarray(a, dtype=float).copy()
+    mujoco.mj_integratePos(model, out, dq, f)
+    return out
+
+
 def _samples(plan: Plan, model: mujoco.MjModel, count: int) -> Iterator[tuple[np.ndarray, int]]:
     """`count` configurations at constant speed along the path, with the waypoint each
     follows; the path between waypoints is the geodesic `mj_integratePos` steps along."""
-    s = path_lengths(plan, model)
     q = [np.asarray(wp.qpos, dtype=float) for wp in plan.waypoints]
-    dq = np.zeros(model.nv)
-    for i in range(count):
-        target = s[-1] * i / max(1, count - 1)
-        k = min(int(np.searchsorted(s, target, side="right")) - 1, len(q) - 1)
-        if k >= len(q) - 1 or s[k + 1] <= s[k]:
-            yield q[k], k
-            continue
-        mujoco.mj_differentiatePos(model, dq, 1.0, q[k], q[k + 1])
-        out = q[k].copy()
-        mujoco.mj_integratePos(model, out, dq, (target - s[k]) / (s[k + 1] - s[k]))
-        yield out, k
+    for k, f in stations(plan, model, count):
+        yield (between(model, q[k], q[k + 1], f) if f > 0.0 else q[k]), k
 
 
 @contextlib.contextmanager

@@ -20,7 +20,7 @@ from stratcli.errors import PlanError, StratError
 from stratcli.plan import PairRecord, Plan, load_plan, plan_model_path
 from stratcli.task import Physics, load_task
 
-__all__ = ["Replay", "physics_of", "simulate_plan", "simulate_file"]
+__all__ = ["Replay", "Traced", "physics_of", "simulate_plan", "simulate_file", "trace_file"]
 
 
 @dataclass(frozen=True)
@@ -86,6 +86,22 @@ class Replay:
         }
 
 
+@dataclass(frozen=True)
+class Traced:
+    """A replay with the states it passed through, for drawing it beside its plan.
+
+    Attributes:
+        replay: What physics made of the plan.
+        dynamics: The dynamic model it ran in (`trace` is in its layout).
+        trace: The sim's qpos at each waypoint the replay reached (the last one settled);
+            shorter than the plan where the replay became unstable.
+    """
+
+    replay: Replay
+    dynamics: Dynamics
+    trace: list[np.ndarray]
+
+
 def physics_of(plan: Plan, plan_path: Path) -> Physics:
     """The `physics:` section of the plan's task file; the defaults where it has none.
 
@@ -107,7 +123,29 @@ def simulate_file(
         PlanError: The plan or its model cannot be read.
         StratError: The task's physics does not read, or the plan moves no object.
     """
-    plan_path = Path(path)
+    plan, model_path, physics = _read(Path(path), support_scale, contact_scale)
+    return simulate_plan(plan, model_path, physics)
+
+
+def trace_file(
+    path: str | Path, *, support_scale: float = 1.0, contact_scale: float = 1.0
+) -> Traced:
+    """`simulate_file`, keeping the sim's state at every waypoint.
+
+    Raises:
+        PlanError: The plan or its model cannot be read.
+        StratError: The task's physics does not read, or the plan moves no object.
+    """
+    plan, model_path, physics = _read(Path(path), support_scale, contact_scale)
+    runner = _Replay(plan, model_path, physics)
+    trace: list[np.ndarray] = []
+    replay = runner.run(trace)
+    return Traced(replay, runner.dyn, trace)
+
+
+def _read(
+    plan_path: Path, support_scale: float, contact_scale: float
+) -> tuple[Plan, Path, Physics]:
     plan = load_plan(plan_path)
     model_path = plan_model_path(plan, plan_path)
     if not model_path.is_file():
@@ -119,7 +157,7 @@ def simulate_file(
             "contact_friction": physics.contact_friction * contact_scale,
         }
     )
-    return simulate_plan(plan, model_path, physics)
+    return plan, model_path, physics
 
 
 def simulate_plan(plan: Plan, model_path: Path, physics: Physics) -> Replay:
@@ -180,11 +218,14 @@ class _Replay:
             ids(rec.geoms1, rec.geom_ids1), ids(rec.geoms2, rec.geom_ids2), rec.contact
         )
 
-    def run(self) -> Replay:
+    def run(self, trace: list[np.ndarray] | None = None) -> Replay:
+        """The replay; the sim's qpos at each waypoint reached is appended to `trace`."""
         dyn = self.dyn
         m, d, m0 = dyn.m, dyn.d, dyn.m0
         wps = [np.array(w.qpos, dtype=float) for w in self.plan.waypoints]
         dyn.rest_at(wps[0])
+        if trace is not None:
+            trace.append(d.qpos.copy())
         dt = self.physics.timestep
         t = 0.0
         worst = (0.0, 0.0, 0)
@@ -198,6 +239,8 @@ class _Replay:
                 unstable = k
                 break
             t += steps * dt
+            if trace is not None:
+                trace.append(d.qpos.copy())
             pos, quat = dyn.object_pose()
             want_pos, want_quat = dyn.pose0(q1)
             off = float(np.linalg.norm(pos - want_pos))
@@ -210,6 +253,8 @@ class _Replay:
             dyn.drive(wps[-1], np.zeros(m0.nv))
             mujoco.mj_step(m, d)
         t += self.physics.settle
+        if trace is not None and unstable is None:
+            trace[-1] = d.qpos.copy()  # where the object came to rest
         pos, quat = dyn.object_pose()
         goal_pos, goal_quat, pos_tol, ang_tol = self._goal(wps[-1])
         position_error = float(np.linalg.norm((pos - goal_pos)[: 2 if pos_tol else 3]))
