@@ -31,6 +31,13 @@ class PlannerConfig(BaseModel):
         " solve has a long tail); 0: never",
     )
     goal_bias: float = Field(0.3, ge=0, le=1, description="probability that a target is the goal")
+    goal_margin: float = Field(
+        0.5,
+        gt=0,
+        le=1,
+        description="the plan ends within this fraction of the goal's tolerances (1: on their"
+        " edge; below 1 leaves the rest of the tolerance to execution)",
+    )
     reach: float = Field(
         0.05, gt=0, description="a contact whose gap is below this may be made directly [m]"
     )

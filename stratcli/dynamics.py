@@ -98,23 +98,35 @@ class Dynamics:
         self.place0(np.asarray(q0, dtype=float))
         self.m = self._build(spec, pairs)
         self.d = mujoco.MjData(self.m)
-        # robot joints: every joint of the planning model but the object's, by name
+        # the servoed joints: (planning qpos address, actuator id in the sim, ctrl range)
+        self.servos: list[tuple[int, int, float, float]] = []
+        if physics.drive == "servo":
+            for joint, a in self._servo_joints(m0).items():
+                lo, hi = self.m.actuator_ctrlrange[a]
+                if not self.m.actuator_ctrllimited[a]:
+                    lo, hi = -np.inf, np.inf
+                self.servos.append((int(m0.jnt_qposadr[m0.joint(joint).id]), a, lo, hi))
+        # robot joints set each step: every joint of the planning model but the object's
+        # and the servoed ones, by name
         self.robot: list[tuple[int, int, int, int, int]] = []  # qpos0, qpos, dof0, dof, size
+        self.all_robot: list[tuple[int, int, int, int, int]] = []  # and the servoed ones
+        servoed = {a for a, _i, _lo, _hi in self.servos}
         for j in range(m0.njnt):
             if j in self.passive:
                 continue
             name = m0.joint(j).name
             js = self.m.joint(name).id
             kind = int(m0.jnt_type[j])
-            self.robot.append(
-                (
-                    int(m0.jnt_qposadr[j]),
-                    int(self.m.jnt_qposadr[js]),
-                    int(m0.jnt_dofadr[j]),
-                    int(self.m.jnt_dofadr[js]),
-                    kind,
-                )
+            row = (
+                int(m0.jnt_qposadr[j]),
+                int(self.m.jnt_qposadr[js]),
+                int(m0.jnt_dofadr[j]),
+                int(self.m.jnt_dofadr[js]),
+                kind,
             )
+            self.all_robot.append(row)
+            if row[0] not in servoed:
+                self.robot.append(row)
 
     # --- the dynamic model ----------------------------------------------------------------
 
@@ -176,10 +188,15 @@ class Dynamics:
                 joint.frictionloss = ph.pivot_friction
                 joint.damping = np.full(3, ph.pivot_damping)  # a ball's three dofs alike
         passive_names = {m0.joint(j).name for j in self.passive} | {"strat_object"}
+        servo = self._servo_joints(m0) if ph.drive == "servo" else {}
         for joint in spec.joints:
-            if joint.name not in passive_names:
+            if joint.name not in passive_names and joint.name not in servo:
                 # a heavy robot: contact impulses move the object, not the driven joints
                 joint.armature = _ARMATURE
+        if servo:
+            for b in spec.bodies:
+                if b.name and b.name != m0.body(self.body).name:
+                    b.gravcomp = 1.0  # a servoed arm holds its own weight, as a real one does
         spec.option.timestep = ph.timestep
         # elliptic cones give the table's isotropic friction (a pyramid's four edges turned an
         # off-centre push too fast); on a pivot, elliptic cones with the no-slip pass blew
@@ -217,6 +234,21 @@ class Dynamics:
                 pair(support_geom, f"strat_foot_{k}", ph.support_friction)
         return spec.compile()
 
+    @staticmethod
+    def _servo_joints(m0: mujoco.MjModel) -> dict[str, int]:
+        """The robot joints a position actuator of the model drives (joint name to
+        actuator index, the same in the dynamic model, which adds none): a joint
+        transmission with an affine bias, as MuJoCo's `<position>` and Menagerie's arms
+        and hands have."""
+        out = {}
+        for a in range(m0.nu):
+            if int(m0.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_JOINT):
+                continue
+            if int(m0.actuator_biastype[a]) != int(mujoco.mjtBias.mjBIAS_AFFINE):
+                continue
+            out[m0.joint(int(m0.actuator_trnid[a, 0])).name] = a
+        return out
+
     def _feet(self, low: float) -> list[np.ndarray]:
         """Where the object rests on the table, in its body frame: the points of its
         underside (`support.underside_points`), each a small sphere whose bottom is at the
@@ -250,14 +282,24 @@ class Dynamics:
         """Start the sim afresh with robot and object where the planning qpos puts them,
         at rest."""
         mujoco.mj_resetData(self.m, self.d)
+        self._set(self.all_robot, qpos, np.zeros(self.m0.nv))
         self.drive(qpos, np.zeros(self.m0.nv))
         self.set_object(qpos)
         mujoco.mj_forward(self.m, self.d)
 
     def drive(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
-        """Set the robot's joints to qpos and qvel (planning model's layout)."""
+        """Drive the robot toward qpos and qvel (planning model's layout): its joints set
+        there, or the servoed ones' actuators commanded to qpos."""
+        self._set(self.robot, qpos, qvel)
+        ctrl = self.d.ctrl
+        for a0, act, lo, hi in self.servos:
+            ctrl[act] = min(max(float(qpos[a0]), lo), hi)
+
+    def _set(
+        self, joints: list[tuple[int, int, int, int, int]], qpos: np.ndarray, qvel: np.ndarray
+    ) -> None:
         d = self.d
-        for a0, a, v0, v, kind in self.robot:
+        for a0, a, v0, v, kind in joints:
             d.qpos[a : a + QPOS_SIZE[kind]] = qpos[a0 : a0 + QPOS_SIZE[kind]]
             d.qvel[v : v + DOF_SIZE[kind]] = qvel[v0 : v0 + DOF_SIZE[kind]]
 

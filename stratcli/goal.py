@@ -29,8 +29,9 @@ class Goal:
     at most 1, and a missing required contact adds 1 per pair.
     """
 
-    def __init__(self, spec: GoalSpec):
+    def __init__(self, spec: GoalSpec, margin: float = 1.0):
         self.spec = spec
+        self.margin = margin  # `reached` within this fraction of the tolerances
 
     def distance(self, qpos: np.ndarray, active: tuple[int, ...] | frozenset[int] = ()) -> float:
         """Largest tolerance-normalised error over the goal's parts (<= 1: reached)."""
@@ -58,8 +59,8 @@ class Goal:
         return worst
 
     def reached(self, qpos: np.ndarray, active: tuple[int, ...] | frozenset[int] = ()) -> bool:
-        """Whether every part of the goal holds."""
-        return self.distance(qpos, active) <= 1.0
+        """Whether every part of the goal holds, within `margin` of its tolerances."""
+        return self.distance(qpos, active) <= self.margin
 
     def apply(self, qpos: np.ndarray) -> np.ndarray:
         """A copy of qpos with the goal's coordinates set to their target values."""

@@ -39,7 +39,13 @@ class GoalTest(Protocol):
         ...
 
     def reached(self, q: np.ndarray, active: tuple[int, ...]) -> bool:
-        """Whether q (in the stratum of `active`) meets the goal."""
+        """Whether q (in the stratum of `active`) meets the goal, within `margin`."""
+        ...
+
+    @property
+    def margin(self) -> float:
+        """The distance at or below which the search counts the goal reached (1: on
+        the tolerances' edge)."""
         ...
 
 

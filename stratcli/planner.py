@@ -139,7 +139,7 @@ class Planner(Touch):
             return k
         gd = self.space.goal.distance(state.q, state.active)
         self.goal_dist.append(gd)
-        if gd <= 1.0 and self._solved_node < 0:
+        if gd <= self.space.goal.margin and self._solved_node < 0:
             self._solved_node = k
         if self.guide is not None and self.guide.update(self.space, state.q):
             self._guide_stall = 0

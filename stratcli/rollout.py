@@ -39,7 +39,9 @@ class Rollout:
         spec = mujoco.MjSpec.from_string(scene.xml, assets=dict(scene.assets) or None)
         pairs = [PairGeoms(tuple(p.geom_ids1), tuple(p.geom_ids2), p.contact) for p in scene.pairs]
         passive = [m0.joint(n).id for n in scene.passive_joints]
-        self.dyn = Dynamics(m0, spec, passive, pairs, scene.physics, scene.start_qpos)
+        # the planner's robot is where its path puts it: driven kinematically, not servoed
+        physics = scene.physics.model_copy(update={"drive": "kinematic"})
+        self.dyn = Dynamics(m0, spec, passive, pairs, physics, scene.start_qpos)
         self.m0 = m0
         self._adr = [(int(m0.jnt_qposadr[j]), QPOS_SIZE[int(m0.jnt_type[j])]) for j in passive]
         self.steps = 0  # physics steps taken so far (the rollouts' work)

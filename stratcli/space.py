@@ -61,7 +61,7 @@ class StratifiedSpace:
         )
         self.contact_tol = cfg.contact_tol
         self.offset = 0.5 * cfg.contact_tol
-        self.goal = Goal(scene.goal)
+        self.goal = Goal(scene.goal, cfg.goal_margin)
         self.min_contacts = scene.min_contacts
 
         topo = self.topo = Topology(scene, self.geo)

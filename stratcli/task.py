@@ -295,6 +295,12 @@ class Physics(_Section):
         0.2, gt=0, description="top speed of any robot point while it touches nothing [m/s]"
     )
     settle: float = Field(0.5, ge=0, description="time held still at the end [s]")
+    drive: Literal["kinematic", "servo"] = Field(
+        "servo",
+        description="how the robot follows the path: kinematic (its joints set each step, "
+        "exact) or servo (the robot model's own position actuators track it, with their "
+        "gains and force limits, gravity compensated)",
+    )
     timestep: float = Field(0.001, gt=0, le=0.01, description="simulation time step [s]")
 
 

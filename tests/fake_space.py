@@ -35,6 +35,7 @@ class FakeGoal:
     def __init__(self, at: tuple[float, float], tol: float):
         self.at = np.array(at, dtype=float)
         self.tol = tol
+        self.margin = 1.0
 
     @property
     def moves_object(self) -> bool:
@@ -53,7 +54,7 @@ class FakeGoal:
         return float(np.linalg.norm(q[2:4] - self.at)) / self.tol
 
     def reached(self, q: np.ndarray, active: tuple[int, ...] = ()) -> bool:
-        return self.distance(q, active) <= 1.0
+        return self.distance(q, active) <= self.margin
 
 
 def nearest_on_square(p: np.ndarray, centre: np.ndarray) -> np.ndarray:

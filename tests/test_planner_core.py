@@ -49,6 +49,17 @@ def test_a_push_plan_moves_the_square_only_while_a_contact_is_held() -> None:
         assert space.supported(a.state.active) and space.supported(b.state.active)
 
 
+def test_with_a_goal_margin_the_plan_ends_inside_it() -> None:
+    ends = []
+    for margin in (1.0, 0.3):
+        space = FakeSpace()
+        space.goal.margin = margin
+        result = Planner(space, seed=3).solve()
+        assert result.solved
+        ends.append(space.goal.distance(result.path[-1].state.q))
+    assert ends[1] <= 0.3 < ends[0] <= 1.0  # the search stopped on the edge without it
+
+
 def test_the_same_seed_grows_the_same_tree_on_the_fake() -> None:
     a = Planner(FakeSpace(), seed=5).solve()
     b = Planner(FakeSpace(), seed=5).solve()

@@ -43,7 +43,19 @@ BLOCK = """
 TOUCH = -0.0605  # the pusher's x touching the -x face (0.5 mm gap)
 
 
-def push(tmp_path: Path, offset: float, dist: float, **physics: float) -> Replay:
+def servoed(kp: float, force: float | None = None) -> str:
+    """BLOCK with the pusher on position actuators of stiffness `kp` [N/m], their force
+    limited to `force` [N] where given."""
+    limit = "" if force is None else f' forcelimited="true" forcerange="-{force} {force}"'
+    acts = "".join(f'<position joint="{j}" kp="{kp}"{limit}/>' for j in ("px", "py"))
+    # a 1 kg pusher: a servo this stiff on the bare 4 g sphere outruns the 1 ms step
+    heavy = BLOCK.replace('size="0.01"/>', 'size="0.01" mass="1"/>', 1)
+    return heavy.replace("</mujoco>", f"<actuator>{acts}</actuator></mujoco>")
+
+
+def push(
+    tmp_path: Path, offset: float, dist: float, xml: str = BLOCK, **physics: float | str
+) -> Replay:
     """Touch the -x face `offset` from its centre line and push `dist` along x (a negative
     `dist` pulls); the goal is the block where a perfect push would leave it."""
     waypoints = [
@@ -65,14 +77,16 @@ def push(tmp_path: Path, offset: float, dist: float, **physics: float) -> Replay
     )
     plan = make_plan(
         waypoints,
-        [record(BLOCK, "push", "pusher", "block", support=True, cone_deg=45.0)],
+        [record(xml, "push", "pusher", "block", support=True, cone_deg=45.0)],
         goal,
         passive_joints=["bx", "by", "byaw"],
         min_contacts=1,
     )
     path = tmp_path / "plan.json"
-    save_plan(plan, path, BLOCK)
-    return simulate_plan(plan, path.with_name("model.xml"), Physics(settle=0.2, **physics))
+    save_plan(plan, path, xml)
+    return simulate_plan(
+        plan, path.with_name("model.xml"), Physics.model_validate({"settle": 0.2, **physics})
+    )
 
 
 def yaw_of(replay: Replay) -> float:
@@ -125,6 +139,22 @@ def test_a_plan_that_pulls_leaves_the_block_behind(tmp_path: Path) -> None:
 def test_less_friction_under_the_block_is_still_a_straight_push(tmp_path: Path) -> None:
     replay = push(tmp_path, 0.0, 0.1, support_friction=0.15)
     assert replay.executes, replay
+
+
+def test_a_stiff_servo_pushes_as_the_path_does(tmp_path: Path) -> None:
+    replay = push(tmp_path, 0.0, 0.1, servoed(20000.0))
+    assert replay.physics["drive"] == "servo"
+    assert replay.executes, replay
+    assert abs(replay.final_position[1]) < 0.001
+
+
+def test_a_servo_too_weak_for_the_table_friction_leaves_the_block(tmp_path: Path) -> None:
+    # sliding the 0.5 kg block takes 0.3 * 0.5 kg * 9.81 m/s^2 = 1.5 N; the servo has 0.5 N
+    replay = push(tmp_path, 0.0, 0.1, servoed(20000.0, force=0.5))
+    assert not replay.executes
+    assert abs(replay.final_position[0]) < 0.002
+    kinematic = push(tmp_path, 0.0, 0.1, servoed(20000.0, force=0.5), drive="kinematic")
+    assert kinematic.executes  # set from the path, the pusher has no force limit
 
 
 def test_a_plan_without_an_object_is_refused(tmp_path: Path) -> None:
