@@ -84,6 +84,15 @@ class PlannerConfig(BaseModel):
         " approaches are long and pushes often cannot start (a hand's fingertips); where"
         " approaches are cheap, those that end in no push still leave nodes near the object",
     )
+    press: float = Field(
+        0.4,
+        ge=0,
+        le=0.5,
+        description="once solved, every held robot-object contact of the path is pressed in"
+        " to a gap of minus this many contact tolerances (a sticking one's anchor moved as"
+        " far into the object), so that a position-controlled robot following it pushes on"
+        " what it holds; 0: the gaps the search held [contact tolerances]",
+    )
     sunk_gap: float = Field(
         -0.4,
         le=0,

@@ -12,7 +12,7 @@ from typing import Protocol
 import numpy as np
 
 from stratcli.config import PlannerConfig
-from stratcli.tree import Anchor, Segment, State
+from stratcli.tree import Anchor, Segment, State, Waypoint
 
 __all__ = ["GoalTest", "Placed", "Space"]
 
@@ -250,4 +250,9 @@ class Space(Protocol):
 
     def break_contact(self, state: State, pair: int) -> Segment:
         """Open the gap of `pair`, the object held still."""
+        ...
+
+    def press(self, path: list[Waypoint]) -> list[Waypoint]:
+        """A solved path with its held contacts pressed in (`stratcli.press`), or the
+        path as it is."""
         ...

@@ -359,6 +359,8 @@ class Planner(Touch):
         path = self._path_to(end)
         if status is Status.SOLVED and cfg.drop_detours:
             path = drop_detours(s, path)
+        if status is Status.SOLVED:
+            path = s.press(path)
         elapsed = time.perf_counter() - t0
         goal_distance = float(self.goal_dist[end])
         if status is not Status.SOLVED and best is not None and best[0] < goal_distance:

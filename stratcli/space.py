@@ -28,6 +28,7 @@ from stratcli.goal import Goal
 from stratcli.metric import Metric
 from stratcli.moves import Moves
 from stratcli.placement import Placement
+from stratcli.press import Press
 from stratcli.projection import Projection, Projector
 from stratcli.rollout import Rollout
 from stratcli.scene import Scene
@@ -134,6 +135,7 @@ class StratifiedSpace:
         self.perturb = self.placement.perturb
         self.proj.levers = topo.levers(metric.random_config)
         self.cones = Cones(topo, metric, self.proj, scene)
+        self.press = Press(topo, self.proj, self.cones, cfg.press * cfg.contact_tol)
         self.push_alignment = self.cones.push_alignment
         self.rollout = _rollout(scene) if cfg.mechanics == "simulated" else None
         self.geodesic = Geodesic(

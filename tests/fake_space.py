@@ -269,6 +269,9 @@ class FakeSpace:
         q[0:2] -= (self.cfg.standoff - self.phi(q)) * self.inward(q)
         return Segment(self._line(state.q, q, "break", last=()), "broken")
 
+    def press(self, path: list[Waypoint]) -> list[Waypoint]:
+        return path
+
     def within(
         self,
         state: State,

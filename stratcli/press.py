@@ -1,0 +1,214 @@
+"""The held contacts of a solved path pressed in, so that a position-controlled robot
+following it pushes on what it holds.
+
+The search holds a contact at a small positive gap (its witness points apart, its normal
+defined). A robot that follows such a path exactly exerts no force through a contact
+until the object lags behind it: two fingertips that the plan has turning a cube by
+sticking friction then touch it one at a time, and the cube turns as that one contact's
+force turns it (docs/experiments/2026-12-23-press.md). Here every waypoint that holds
+robot-object contacts is projected, over the robot's coordinates alone, to those gaps at
+`-planner.press` contact tolerances: a sticking contact's anchor is moved that far into
+the object (once, where its leaf begins, so that the leaf stays one leaf), and the other
+held contacts' gap rows aim there. The object's coordinates, every label and the path's
+shape are kept; where one waypoint cannot be pressed, or a pressed step would pass
+through a surface, the path is left as the search made it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from stratcli.cone import Cones
+from stratcli.projection import Projector
+from stratcli.stratum import anchor_gap
+from stratcli.topology import Topology
+from stratcli.tree import Anchor, State, Waypoint
+
+__all__ = ["Press"]
+
+# how far apart a moved anchor's points may be where its run is left unpressed [contact
+# tolerances]: `strat check` allows one
+_ANCHOR_SLACK = 0.9
+
+
+class Press:
+    """Presses the held contacts of a path in by `depth` [m].
+
+    Args:
+        topo: the scene's topology (which pairs are robot-object contacts).
+        proj: the space's projector (its geometry, limits and weights are shared).
+        cones: the space's cone test (a pressed step must stay in its contacts' cones).
+        depth: how far a held contact's gap goes below zero [m]; 0 leaves paths alone.
+    """
+
+    def __init__(self, topo: Topology, proj: Projector, cones: Cones, depth: float):
+        self.depth = depth
+        self.proj = proj
+        self.cones = cones
+        self.geo = proj.geo
+        self.robot_cols = topo.robot_cols
+        self.object_side = topo.object_side
+        self.robot_pair = topo.robot_pair
+        self.pressed = Projector(
+            proj.geo,
+            topo.scene.pairs,
+            contact_tol=proj.contact_tol,
+            offset=-depth,
+            lower=proj.lower,
+            upper=proj.upper,
+            winv=proj.winv,
+        )
+        self.pressed.levers = proj.levers
+
+    def __call__(self, path: list[Waypoint]) -> list[Waypoint]:
+        """`path` with its held robot-object contacts pressed in.
+
+        A run of waypoints with one label is pressed whole or not at all: where one of
+        its waypoints cannot be, or a step into, out of or along it would pass through a
+        surface or leave a cone, it keeps the search's configurations. A leaf's anchor
+        is the same all along it (a sticking contact's recorded point never changes while
+        it is held), so a run left unpressed keeps its leaves' moved anchors where they
+        lie within `_ANCHOR_SLACK` contact tolerances of its points; a leaf where that
+        fails is not moved at all, and its runs are pressed again without it."""
+        if self.depth <= 0.0:
+            return path
+        moved = self._anchors(path)
+        runs = _runs(path)
+        keys = [{_key(a) for a in path[lo].state.anchors} for lo, _hi in runs]
+        pressed = [self._run(path[lo:hi], moved) for lo, hi in runs]
+        start = 0  # the steps before this one are clear
+        while True:
+            out: list[Waypoint] = []
+            stuck: set[tuple[int, bytes, bytes]] = set()
+            for (lo, hi), run in zip(runs, pressed, strict=True):
+                kept = run if run is not None else self._kept(path[lo:hi], moved, stuck)
+                out += kept
+            if stuck:  # leaves whose anchors cannot stay moved: none of their runs is
+                for k in stuck:
+                    del moved[k]
+                for r, (lo, hi) in enumerate(runs):
+                    if keys[r] & stuck:
+                        pressed[r] = self._run(path[lo:hi], moved)
+                start = 0
+                continue
+            bad = self._crossed(out, start)
+            if bad is None:
+                return out
+            hit = [r for r, (lo, hi) in enumerate(runs) if lo <= bad + 1 and bad < hi]
+            if not any(pressed[r] is not None for r in hit):
+                return path  # the search's own path is the one that crosses: leave it
+            for r in hit:
+                pressed[r] = None
+            start = max(0, runs[hit[0]][0] - 1)
+
+    def _kept(
+        self,
+        run: list[Waypoint],
+        moved: dict[tuple[int, bytes, bytes], Anchor],
+        stuck: set[tuple[int, bytes, bytes]],
+    ) -> list[Waypoint]:
+        """A run as the search made it, with its leaves' moved anchors; those that lie
+        further than `_ANCHOR_SLACK` contact tolerances from its points go into `stuck`."""
+        st = run[0].state
+        if not any(_key(a) in moved for a in st.anchors):
+            return run
+        anchors = tuple(moved.get(_key(a), a) for a in st.anchors)
+        slack = _ANCHOR_SLACK * self.proj.contact_tol
+        for wp in run:
+            self.proj.evaluate(wp.state.q)
+            stuck.update(_key(a0) for a0, a in zip(st.anchors, anchors, strict=True)
+                         if a is not a0 and anchor_gap(self.geo, a) > slack)  # fmt: skip
+        return [Waypoint(State(w.state.q, st.active, anchors, w.state.faces), w.move) for w in run]
+
+    def _run(
+        self, run: list[Waypoint], moved: dict[tuple[int, bytes, bytes], Anchor]
+    ) -> list[Waypoint] | None:
+        """A run of one label pressed in, or None (nothing held to press, or a waypoint
+        that will not go)."""
+        st = run[0].state
+        if not any(self.robot_pair[i] and self.object_side[i] for i in st.active):
+            return None
+        anchors = tuple(moved.get(_key(a), a) for a in st.anchors)
+        out = []
+        geo = self.geo
+        shift = None  # the last waypoint's press: the next one starts from it pressed alike
+        for wp in run:
+            q0 = wp.state.q if shift is None else geo.integrate(wp.state.q, shift)
+            pr = self.pressed.project(
+                q0, st.active, anchors, self.robot_cols, max_iter=20, through=True
+            )
+            if not pr.converged or pr.active != st.active:
+                return None
+            shift = geo.difference(wp.state.q, pr.q)
+            out.append(Waypoint(State(pr.q, st.active, anchors, wp.state.faces), wp.move))
+        return out
+
+    def _crossed(self, path: list[Waypoint], start: int = 0) -> int | None:
+        """The first step k >= start (waypoint k to k + 1) that passes through a surface, or that
+        moves the object's point of a contact held at both ends outside its cone (as
+        `strat check` takes the cone: the normal at the step's start), or None."""
+        proj = self.proj
+        for k in range(start, len(path) - 1):
+            a, b = path[k], path[k + 1]
+            held = tuple(sorted(set(a.state.active) & set(b.state.active)))
+            phi = proj.evaluate(a.state.q)
+            points = self.cones.points(self.cones.data(held)) if held else []
+            if not proj.segment_clear(a.state.q, b.state.q, phi, held):
+                return k
+            if points and not self.cones.finite_ok(points):
+                return k
+        return None
+
+    def _anchors(self, path: list[Waypoint]) -> dict[tuple[int, bytes, bytes], Anchor]:
+        """Each robot-object sticking anchor of the path with its object point moved into
+        the object along the contact's normal, so that the leaf's median gap becomes
+        `-depth`: a pinned point rolls on a curved fingertip and its gap drifts along the
+        leaf, so the move is cut to keep its least gap above the pins' floor (-0.5
+        contact tolerances), and is never outward."""
+        gaps: dict[tuple[int, bytes, bytes], list[tuple[float, Anchor, np.ndarray]]] = {}
+        for wp in path:
+            st = wp.state
+            pinned = [a for a in st.anchors if self.robot_pair[a.pair] and self.object_side[a.pair]]
+            if not pinned:
+                continue
+            phi = self.proj.evaluate(st.q)
+            for a in pinned:
+                gaps.setdefault(_key(a), []).append((float(phi[a.pair]), a, st.q))
+        geo = self.geo
+        floor = 0.45 * self.proj.contact_tol
+        moved = {}
+        for k, seen in gaps.items():
+            values = np.array([g for g, _a, _q in seen])
+            by = min(float(np.median(values)) + self.depth, float(values.min()) + floor)
+            if by <= 0.0:
+                continue
+            _gap, a, q = seen[int(np.argmin(np.abs(values - np.median(values))))]
+            self.proj.evaluate(q)
+            _p1, _p2, n = geo.witness(a.pair)  # from body1 into body2
+            if int(self.object_side[a.pair]) == 2:
+                b2 = int(geo.body2[a.pair])
+                local2 = geo.to_local(b2, geo.to_world(b2, a.local2) + by * n)
+                moved[k] = Anchor(a.pair, a.local1, local2)
+            else:
+                b1 = int(geo.body1[a.pair])
+                local1 = geo.to_local(b1, geo.to_world(b1, a.local1) - by * n)
+                moved[k] = Anchor(a.pair, local1, a.local2)
+        return moved
+
+
+def _runs(path: list[Waypoint]) -> list[tuple[int, int]]:
+    """[lo, hi) index ranges of the path's runs of one label (active set and anchors)."""
+    runs, lo = [], 0
+    for k in range(1, len(path) + 1):
+        if k == len(path) or _label(path[k]) != _label(path[lo]):
+            runs.append((lo, k))
+            lo = k
+    return runs
+
+
+def _label(wp: Waypoint) -> tuple[tuple[int, ...], tuple[tuple[int, bytes, bytes], ...]]:
+    return wp.state.active, tuple(_key(a) for a in wp.state.anchors)
+
+
+def _key(a: Anchor) -> tuple[int, bytes, bytes]:
+    return (a.pair, a.local1.tobytes(), a.local2.tobytes())
