@@ -363,10 +363,10 @@ def _footnotes(rows: Sequence[Row], results_dir: Path) -> list[str]:
         "left out); 90th pct, slowest: over the same trials; mean (solved): over solved "
         "trials alone; makes / breaks: medians over solved trials.",
         "Executes in physics: solved plans whose object, replayed by `strat simulate` under "
-        "the task's physics (docs/physics.md: the robot driven along the path, a planar object "
-        "free on a table plane under gravity with Coulomb friction, an object on a pivot with "
-        "the pivot's friction and damping), ends within the goal's tolerances, of those "
-        "replayed.",
+        "the task's physics (docs/physics.md: the robot tracking the path through its "
+        "model's position servos, a planar object free on a table plane under gravity with "
+        "Coulomb friction, an object on a pivot with the pivot's friction and damping), ends "
+        "within the goal's tolerances, of those replayed.",
     ]
     notes += _summary(
         "Reference workload (`stratcli.reference`, timed in each trial's worker before it "
