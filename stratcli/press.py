@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from stratcli.cone import Cones
+from stratcli.faces import KeptFaces
 from stratcli.projection import Projector
 from stratcli.stratum import anchor_gap
 from stratcli.topology import Topology
@@ -38,13 +39,17 @@ class Press:
         topo: the scene's topology (which pairs are robot-object contacts).
         proj: the space's projector (its geometry, limits and weights are shared).
         cones: the space's cone test (a pressed step must stay in its contacts' cones).
+        faces: the faces held contacts keep (a pressed one stays on them).
         depth: how far a held contact's gap goes below zero [m]; 0 leaves paths alone.
     """
 
-    def __init__(self, topo: Topology, proj: Projector, cones: Cones, depth: float):
+    def __init__(
+        self, topo: Topology, proj: Projector, cones: Cones, faces: KeptFaces, depth: float
+    ):
         self.depth = depth
         self.proj = proj
         self.cones = cones
+        self.faces = faces
         self.geo = proj.geo
         self.robot_cols = topo.robot_cols
         self.object_side = topo.object_side
@@ -139,8 +144,12 @@ class Press:
             )
             if not pr.converged or pr.active != st.active:
                 return None
+            self.proj.evaluate(pr.q)
+            faces = self.faces.kept(out[-1].state.faces if out else wp.state.faces, st.active)
+            if faces is None:  # pressed, the contact's point has left the faces it kept
+                return None
             shift = geo.difference(wp.state.q, pr.q)
-            out.append(Waypoint(State(pr.q, st.active, anchors, wp.state.faces), wp.move))
+            out.append(Waypoint(State(pr.q, st.active, anchors, faces), wp.move))
         return out
 
     def _crossed(self, path: list[Waypoint], start: int = 0) -> int | None:

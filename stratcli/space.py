@@ -135,7 +135,7 @@ class StratifiedSpace:
         self.perturb = self.placement.perturb
         self.proj.levers = topo.levers(metric.random_config)
         self.cones = Cones(topo, metric, self.proj, scene)
-        self.press = Press(topo, self.proj, self.cones, cfg.press * cfg.contact_tol)
+        self.press = Press(topo, self.proj, self.cones, self.faces, cfg.press * cfg.contact_tol)
         self.push_alignment = self.cones.push_alignment
         self.rollout = _rollout(scene) if cfg.mechanics == "simulated" else None
         self.geodesic = Geodesic(

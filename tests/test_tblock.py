@@ -274,6 +274,19 @@ def test_three_seeds_solved_checked_and_each_breaks_a_contact(tmp_path: Path) ->
         assert report.breaks >= 1 and report.makes >= 1, f"seed {seed}: no contact let go"
 
 
+def test_a_pressed_contact_stays_on_the_face_it_keeps(tmp_path: Path) -> None:
+    """Seed 31: pressing link 7's held contact in (`planner.press`) moved its point onto
+    another face of the T between two waypoints, which `strat check` refuses for a
+    keep_face pair; a run so pressed keeps the search's configurations."""
+    from stratcli.check import check_plan
+    from stratcli.solve import plan_task
+
+    out = tmp_path / "tblock-31.json"
+    assert plan_task(TASK, seed=31, out=out, time_limit=120.0).result.solved
+    report = check_plan(out)
+    assert report.ok, report.violations[:3]
+
+
 def _placement(
     space: StratifiedSpace, q: np.ndarray, pair: int, desired: np.ndarray, *, admits: bool
 ) -> Projection:
