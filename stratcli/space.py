@@ -135,7 +135,9 @@ class StratifiedSpace:
         self.perturb = self.placement.perturb
         self.proj.levers = topo.levers(metric.random_config)
         self.cones = Cones(topo, metric, self.proj, scene)
-        self.press = Press(topo, self.proj, self.cones, self.faces, cfg.press * cfg.contact_tol)
+        # a simulated push's robot path is the one physics ran: it is not pressed after
+        depth = 0.0 if cfg.mechanics == "simulated" else cfg.press * cfg.contact_tol
+        self.press = Press(topo, self.proj, self.cones, self.faces, depth)
         self.push_alignment = self.cones.push_alignment
         self.rollout = _rollout(scene) if cfg.mechanics == "simulated" else None
         self.geodesic = Geodesic(
