@@ -5,13 +5,13 @@ The search holds a contact at a small positive gap (its witness points apart, it
 defined). A robot that follows such a path exactly exerts no force through a contact
 until the object lags behind it: two fingertips that the plan has turning a cube by
 sticking friction then touch it one at a time, and the cube turns as that one contact's
-force turns it (docs/experiments/2026-12-23-press.md). Here every waypoint that holds
-robot-object contacts is projected, over the robot's coordinates alone, to those gaps at
-`-planner.press` contact tolerances: a sticking contact's anchor is moved that far into
-the object (once, where its leaf begins, so that the leaf stays one leaf), and the other
-held contacts' gap rows aim there. The object's coordinates, every label and the path's
-shape are kept; where one waypoint cannot be pressed, or a pressed step would pass
-through a surface, the path is left as the search made it.
+force turns it (docs/experiments/2026-12-23-press.md). Here every run of waypoints that
+holds robot-object contacts is projected, over the robot's coordinates alone, to gaps of
+`-planner.press` contact tolerances: each sticking contact's anchor is moved into the
+object once for its whole leaf (by what brings the leaf's median gap there), and the other
+held contacts' gap rows aim there. The object's coordinates and every label are kept; a
+run that cannot be pressed, or whose pressed steps would pass through a surface, leave a
+cone or carry a kept-face contact onto another face, keeps the search's configurations.
 """
 
 from __future__ import annotations
