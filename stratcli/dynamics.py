@@ -234,19 +234,20 @@ class Dynamics:
                 pair(support_geom, f"strat_foot_{k}", ph.support_friction)
         return spec.compile()
 
-    @staticmethod
-    def _servo_joints(m0: mujoco.MjModel) -> dict[str, int]:
+    def _servo_joints(self, m0: mujoco.MjModel) -> dict[str, int]:
         """The robot joints a position actuator of the model drives (joint name to
         actuator index, the same in the dynamic model, which adds none): a joint
         transmission with an affine bias, as MuJoCo's `<position>` and Menagerie's arms
-        and hands have."""
+        and hands have. Never an object's joint: physics alone moves the object."""
         out = {}
         for a in range(m0.nu):
             if int(m0.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_JOINT):
                 continue
             if int(m0.actuator_biastype[a]) != int(mujoco.mjtBias.mjBIAS_AFFINE):
                 continue
-            out[m0.joint(int(m0.actuator_trnid[a, 0])).name] = a
+            joint = int(m0.actuator_trnid[a, 0])
+            if joint not in self.passive:
+                out[m0.joint(joint).name] = a
         return out
 
     def _feet(self, low: float) -> list[np.ndarray]:
