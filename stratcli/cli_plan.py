@@ -222,7 +222,9 @@ def simulate(
         table.add_row(
             "physics",
             f"{replay.support}; friction robot-object {ph['contact_friction']:.3g}, support "
-            f"{ph['support_friction']:.3g}; {replay.duration:.3g} s simulated",
+            f"{ph['support_friction']:.3g}; "
+            + (f"{replay.servoed} robot joints servoed" if replay.servoed else "robot kinematic")
+            + f"; {replay.duration:.3g} s simulated",
         )
         console.print(table)
     for line in drawn:

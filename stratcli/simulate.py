@@ -47,6 +47,8 @@ class Replay:
         unstable_at: The waypoint where MuJoCo's integration blew up (the robot, driven
             regardless, pressed into an object physics had left elsewhere), after which
             the replay stops and does not execute; None when it ran to the end.
+        servoed: How many robot joints tracked the path through the model's position
+            servos (`physics.drive: servo`); the others were set from the path.
     """
 
     executes: bool
@@ -64,6 +66,7 @@ class Replay:
     final_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
     final_quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
     unstable_at: int | None = None
+    servoed: int = 0
 
     def to_dict(self) -> dict[str, object]:
         """A JSON-ready mapping of every field."""
@@ -83,6 +86,7 @@ class Replay:
             "final_position": list(self.final_position),
             "final_quat": list(self.final_quat),
             "unstable_at": self.unstable_at,
+            "servoed": self.servoed,
         }
 
 
@@ -281,6 +285,7 @@ class _Replay:
             final_position=(float(pos[0]), float(pos[1]), float(pos[2])),
             final_quat=(float(quat[0]), float(quat[1]), float(quat[2]), float(quat[3])),
             unstable_at=unstable,
+            servoed=len(dyn.servos),
         )
 
     def _goal(self, last: np.ndarray) -> tuple[np.ndarray, np.ndarray, float | None, float | None]:
