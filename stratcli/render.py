@@ -214,6 +214,64 @@ def _check_size(width: int, height: int, frames: int | None = None) -> None:
         raise StratError(f"--frames must be at least 1, found {frames}")
 
 
+def save_png(sheet: np.ndarray, out_png: str | os.PathLike[str]) -> Path:
+    """Write an RGB image (H, W, 3) as a PNG, atomically (its folder is created)."""
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(sheet).save(buf, format="PNG")
+    out = Path(out_png)
+    atomic_write_bytes(out, buf.getvalue())
+    return out
+
+
+def video_target(
+    out: str | os.PathLike[str], width: int, height: int, fps: float, duration: float
+) -> tuple[Path, str]:
+    """The video file and its suffix (.mp4 or .gif), with the sizes and rates checked.
+
+    Raises:
+        StratError: Another suffix, or bad sizes or rates.
+    """
+    target = Path(out)
+    suffix = target.suffix.lower()
+    if suffix not in VIDEO_SUFFIXES:
+        raise StratError(
+            f"the video {target} must end in {' or '.join(VIDEO_SUFFIXES)} (the suffix picks "
+            f"the format), found {suffix or 'no suffix'!r}"
+        )
+    _check_size(width, height)
+    if not fps > 0 or not duration > 0:
+        raise StratError(f"--fps and --duration must be positive, found {fps:g} and {duration:g}")
+    return target, suffix
+
+
+def write_video(
+    target: Path, suffix: str, fps: float, frames: Iterator[np.ndarray], count: int
+) -> tuple[int, tuple[int, int]]:
+    """Write `count` frames to the video `target` (replaced only once it is complete),
+    the last one held for `_HOLD_S`; an MP4's frames are padded by a pixel to even sizes.
+
+    Returns:
+        The frames written, and the padding (rows, columns) added to each.
+    """
+    hold = round(_HOLD_S * fps)
+    pad = (0, 0)
+    with _replacing(target) as tmp:
+        writer = _video_writer(tmp, suffix, fps)
+        try:
+            for n, img in enumerate(frames):
+                if suffix == ".mp4":
+                    pad = (img.shape[0] % 2, img.shape[1] % 2)
+                if any(pad):
+                    img = np.pad(img, ((0, pad[0]), (0, pad[1]), (0, 0)), mode="edge")
+                for _ in range(1 + (hold if n == count - 1 else 0)):
+                    writer.append_data(img)
+        finally:
+            writer.close()
+    return count + hold, pad
+
+
 def render_storyboard(
     plan_path: str | os.PathLike[str],
     out_png: str | os.PathLike[str],
@@ -269,12 +327,7 @@ def render_storyboard(
             sheet[:, x : x + width] = img
     finally:
         renderer.close()
-    from PIL import Image
-
-    buf = io.BytesIO()
-    Image.fromarray(sheet).save(buf, format="PNG")
-    out = Path(out_png)
-    atomic_write_bytes(out, buf.getvalue())
+    out = save_png(sheet, out_png)
     return Rendered(out, picks, n, sheet.shape[1], height, gl_backend())
 
 
@@ -387,16 +440,7 @@ def render_video(
         StratError: A suffix other than .mp4 or .gif, bad sizes or rates, no OpenGL
             backend, or no imageio-ffmpeg for an MP4.
     """
-    target = Path(out)
-    suffix = target.suffix.lower()
-    if suffix not in VIDEO_SUFFIXES:
-        raise StratError(
-            f"the video {target} must end in {' or '.join(VIDEO_SUFFIXES)} (the suffix picks "
-            f"the format), found {suffix or 'no suffix'!r}"
-        )
-    _check_size(width, height)
-    if not fps > 0 or not duration > 0:
-        raise StratError(f"--fps and --duration must be positive, found {fps:g} and {duration:g}")
+    target, suffix = video_target(out, width, height, fps, duration)
     plan, model = load_plan_model(plan_path)
     font = _font(height)
     band = _band(font, height) if labels else 0
@@ -404,32 +448,21 @@ def render_video(
     cam = fit_camera(choose_view(camera or Camera(), plan, model, aspect), plan, model, aspect)
     data = mujoco.MjData(model)
     count = max(2, round(duration * fps))
-    hold = round(_HOLD_S * fps)
-    pad = (height % 2, width % 2) if suffix == ".mp4" else (0, 0)
     renderer = open_renderer(model, width, height - band)
-    n = 0
+
+    def frames() -> Iterator[np.ndarray]:
+        for q, k in _samples(plan, model, count):
+            pose(model, data, q)
+            img = _draw(renderer, data, cam)
+            yield _label(img, _caption(plan, k), font, band) if band else img
+
     try:
-        with _replacing(target) as tmp:
-            writer = _video_writer(tmp, suffix, fps)
-            try:
-                for q, k in _samples(plan, model, count):
-                    pose(model, data, q)
-                    img = _draw(renderer, data, cam)
-                    if band:
-                        img = _label(img, _caption(plan, k), font, band)
-                    if any(pad):
-                        img = np.pad(img, ((0, pad[0]), (0, pad[1]), (0, 0)), mode="edge")
-                    for _ in range(1 + (hold if n == count - 1 else 0)):
-                        writer.append_data(img)
-                    n += 1
-            finally:
-                writer.close()
+        frame_count, pad = write_video(target, suffix, fps, frames(), count)
     finally:
         renderer.close()
-    frames = count + hold
     return Rendered(
-        target, list(range(len(plan.waypoints))), frames, width + pad[1], height + pad[0],
-        gl_backend(),
+        target, list(range(len(plan.waypoints))), frame_count, width + pad[1],
+        height + pad[0], gl_backend(),
     )  # fmt: skip
 
 

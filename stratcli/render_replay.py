@@ -10,10 +10,9 @@ took the object, so that an object physics pushed away stays in the picture.
 
 from __future__ import annotations
 
-import io
 import math
 import os
-from pathlib import Path
+from collections.abc import Iterator
 from types import SimpleNamespace
 
 import mujoco
@@ -21,13 +20,10 @@ import numpy as np
 
 from stratcli.camera import Camera, corners, fit_camera, pose, shown_geoms
 from stratcli.errors import StratError
-from stratcli.fileio import atomic_write_bytes
 from stratcli.gl import gl_backend, open_renderer
 from stratcli.plan import Plan
 from stratcli.render import (
     _GAP,
-    _HOLD_S,
-    VIDEO_SUFFIXES,
     Rendered,
     _band,
     _caption,
@@ -35,13 +31,14 @@ from stratcli.render import (
     _draw,
     _font,
     _label,
-    _replacing,
-    _video_writer,
     between,
     load_plan_model,
     path_lengths,
+    save_png,
     stations,
     storyboard_waypoints,
+    video_target,
+    write_video,
 )
 from stratcli.simulate import Traced
 from stratcli.view import choose_view
@@ -149,12 +146,7 @@ def render_replay_storyboard(
     finally:
         plan_r.close()
         sim_r.close()
-    from PIL import Image
-
-    buf = io.BytesIO()
-    Image.fromarray(sheet).save(buf, format="PNG")
-    out = Path(out_png)
-    atomic_write_bytes(out, buf.getvalue())
+    out = save_png(sheet, out_png)
     return Rendered(out, picks, n, sheet.shape[1], sheet.shape[0], gl_backend())
 
 
@@ -178,50 +170,33 @@ def render_replay_video(
         StratError: A suffix other than .mp4 or .gif, bad sizes or rates, an empty trace,
             no OpenGL backend, or no imageio-ffmpeg for an MP4.
     """
-    target = Path(out)
-    suffix = target.suffix.lower()
-    if suffix not in VIDEO_SUFFIXES:
-        raise StratError(
-            f"the video {target} must end in {' or '.join(VIDEO_SUFFIXES)} (the suffix picks "
-            f"the format), found {suffix or 'no suffix'!r}"
-        )
-    _check_size(width, height)
-    if not fps > 0 or not duration > 0:
-        raise StratError(f"--fps and --duration must be positive, found {fps:g} and {duration:g}")
+    target, suffix = video_target(out, width, height, fps, duration)
     scenes, font, band = _open(plan_path, traced, width, height, camera, labels)
     count = max(2, round(duration * fps))
-    hold = round(_HOLD_S * fps)
     full_w = 2 * width + _GAP
-    pad = (height % 2, full_w % 2) if suffix == ".mp4" else (0, 0)
     plan_r = open_renderer(scenes.model, width, height - band)
     sim_r = open_renderer(scenes.sim, width, height - band)
-    n = 0
+
+    def frames() -> Iterator[np.ndarray]:
+        for k, f in stations(scenes.plan, scenes.model, count):
+            pose(scenes.model, scenes.data, scenes.plan_pose(k, f))
+            q, reached = scenes.sim_pose(k, f)
+            pose(scenes.sim, scenes.sim_data, q)
+            left = _draw(plan_r, scenes.data, scenes.cam)
+            right = _draw(sim_r, scenes.sim_data, scenes.cam)
+            if band:
+                left = _label(left, "plan: " + _caption(scenes.plan, k), font, band)
+                right = _label(right, scenes.sim_caption(reached), font, band)
+            img = np.full((height, full_w, 3), 255, dtype=np.uint8)
+            img[:, :width], img[:, width + _GAP :] = left, right
+            yield img
+
     try:
-        with _replacing(target) as tmp:
-            writer = _video_writer(tmp, suffix, fps)
-            try:
-                for k, f in stations(scenes.plan, scenes.model, count):
-                    pose(scenes.model, scenes.data, scenes.plan_pose(k, f))
-                    q, reached = scenes.sim_pose(k, f)
-                    pose(scenes.sim, scenes.sim_data, q)
-                    left = _draw(plan_r, scenes.data, scenes.cam)
-                    right = _draw(sim_r, scenes.sim_data, scenes.cam)
-                    if band:
-                        left = _label(left, "plan: " + _caption(scenes.plan, k), font, band)
-                        right = _label(right, scenes.sim_caption(reached), font, band)
-                    img = np.full((height, full_w, 3), 255, dtype=np.uint8)
-                    img[:, :width], img[:, width + _GAP :] = left, right
-                    if any(pad):
-                        img = np.pad(img, ((0, pad[0]), (0, pad[1]), (0, 0)), mode="edge")
-                    for _ in range(1 + (hold if n == count - 1 else 0)):
-                        writer.append_data(img)
-                    n += 1
-            finally:
-                writer.close()
+        frame_count, pad = write_video(target, suffix, fps, frames(), count)
     finally:
         plan_r.close()
         sim_r.close()
     return Rendered(
-        target, list(range(len(scenes.plan.waypoints))), count + hold, full_w + pad[1],
+        target, list(range(len(scenes.plan.waypoints))), frame_count, full_w + pad[1],
         height + pad[0], gl_backend(),
     )  # fmt: skip
