@@ -54,16 +54,7 @@ class Press:
         self.robot_cols = topo.robot_cols
         self.object_side = topo.object_side
         self.robot_pair = topo.robot_pair
-        self.pressed = Projector(
-            proj.geo,
-            topo.scene.pairs,
-            contact_tol=proj.contact_tol,
-            offset=-depth,
-            lower=proj.lower,
-            upper=proj.upper,
-            winv=proj.winv,
-        )
-        self.pressed.levers = proj.levers
+        self.pressed = proj.with_offset(-depth)
 
     def __call__(self, path: list[Waypoint]) -> list[Waypoint]:
         """`path` with its held robot-object contacts pressed in.

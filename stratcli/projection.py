@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -85,6 +86,15 @@ class Projector:
         # each coordinate [m], set by the space; a piece of a move dq changes a pair's
         # gap at most |dq| @ levers.T (`crossings`)
         self.levers: np.ndarray | None = None
+
+    def with_offset(self, offset: float) -> Projector:
+        """A projector like this one (the same geometry, limits, weights and levers) that
+        holds contacts at `offset`, with counts of its own."""
+        out = copy.copy(self)
+        out.offset = offset
+        out.rejected = 0
+        out.faults = {}
+        return out
 
     # ----------------------------------------------------------------- pieces
     def evaluate(self, q: np.ndarray) -> np.ndarray:
