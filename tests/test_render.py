@@ -56,14 +56,6 @@ def plan(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-@pytest.fixture(scope="module")
-def gl() -> str:
-    try:
-        return gl_backend()
-    except StratError as exc:
-        pytest.skip(f"no OpenGL backend renders here, so nothing can be drawn: {exc}")
-
-
 @pytest.fixture
 def no_gl(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
     """A machine where neither EGL nor OSMesa renders."""

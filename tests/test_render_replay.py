@@ -11,29 +11,18 @@ import re
 from pathlib import Path
 
 import numpy as np
-import pytest
 from PIL import Image
 from test_check import make_plan, record, wp
 from test_simulate import BLOCK, TOUCH
 from typer.testing import CliRunner
 
 from stratcli.cli import app
-from stratcli.errors import StratError
-from stratcli.gl import gl_backend
 from stratcli.plan import GoalRecord, SE2GoalRecord, save_plan
 from stratcli.render_replay import render_replay_storyboard, render_replay_video
 from stratcli.simulate import trace_file
 
 ENV = {"COLUMNS": "400", "LINES": "200", "NO_COLOR": "1", "TERM": "dumb"}
 W, H = 160, 120
-
-
-@pytest.fixture(scope="module")
-def gl() -> str:
-    try:
-        return gl_backend()
-    except StratError as exc:
-        pytest.skip(f"no OpenGL backend renders here, so nothing can be drawn: {exc}")
 
 
 def block_plan(folder: Path, dist: float) -> Path:
