@@ -74,6 +74,9 @@ def plan(
     )
     if not r.solved:
         t.add_row("goal distance", f"{st.goal_distance:.3g} (1 = at tolerance)")
+    if outcome.derived:
+        scaled = ", ".join(f"{k} {v:.3g}" for k, v in outcome.derived.items())
+        t.add_row("derived settings", f"{scaled} (from the scene's sizes: docs/task-format.md)")
     t.add_row("plan", str(outcome.path))
     console.print(t)
     raise typer.Exit(0 if r.solved else 1)

@@ -15,7 +15,10 @@ class PlannerConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     step: float = Field(
-        0.02, gt=0, description="length of one geodesic step, weighted metric [m or rad]"
+        0.02,
+        gt=0,
+        description="length of one geodesic step, weighted metric [m or rad]; unset: 0.4 of"
+        " the object's radius (0.02 with no object)",
     )
     contact_tol: float = Field(
         1e-3, gt=0, description="a pair with gap below this is active (in contact) [m]"
@@ -39,17 +42,24 @@ class PlannerConfig(BaseModel):
         " edge; below 1 leaves the rest of the tolerance to execution)",
     )
     reach: float = Field(
-        0.05, gt=0, description="a contact whose gap is below this may be made directly [m]"
+        0.05,
+        gt=0,
+        description="a contact whose gap is below this may be made directly [m]; unset: 0.05,"
+        " or 5 robot clearances where that is less",
     )
     standoff: float = Field(
-        0.02, gt=0, description="gap of the pre-contact pose an approach aims at [m]"
+        0.02,
+        gt=0,
+        description="gap of the pre-contact pose an approach aims at [m]; unset: 0.02, or 2"
+        " robot clearances where that is less",
     )
     slide_gap: float = Field(
         0.005,
         gt=0,
         description="a surface that must stay apart, within 5 contact tolerances, is slid"
         " along (its gap held to first order) once a step would bring it nearer than this;"
-        " above it the gap may close freely [m]",
+        " above it the gap may close freely [m]; unset: 0.005, or half the robot clearance"
+        " where that is less",
     )
     hold_apart: bool = Field(
         True,
@@ -70,7 +80,11 @@ class PlannerConfig(BaseModel):
         description="weight of passive coordinates in the metric (nodes, steps, projections);"
         " a rotation is also scaled by the object's radius",
     )
-    cutoff: float = Field(0.1, gt=0, description="distance queries beyond this gap are skipped [m]")
+    cutoff: float = Field(
+        0.05,
+        gt=0,
+        description="distance queries beyond this gap are skipped [m]; unset: the `reach`",
+    )
     candidate_spread: float = Field(
         0.3, gt=0, description="spread of contact candidates around a node's robot pose [m or rad]"
     )
@@ -107,20 +121,20 @@ class PlannerConfig(BaseModel):
         " touching it; a push that cannot take one step so lets the other contact close",
     )
     push_follows: bool = Field(
-        False,
+        True,
         description="a push moves the robot so that each held contact's robot point follows"
         " its object point (no slip): the contact stays where it was made on the object;"
         " false: the least robot motion that keeps the contacts closed, the contact sliding",
     )
     object_focus: float = Field(
-        0.7,
+        1.0,
         ge=0,
         le=1,
         description="probability that an extension grows the object's poses: it starts at the"
         " node whose object pose is nearest the target's and pushes toward it",
     )
     stalled_extends: bool = Field(
-        False,
+        True,
         description="an object growth that has no pose to start from (every one passed over"
         " after growths that moved nothing) extends the tree toward its target as a uniform"
         " extension does; false: the growth is skipped, and only the uniform extensions"
@@ -180,7 +194,8 @@ class PlannerConfig(BaseModel):
         0.05,
         gt=0,
         description="distance between the guide's poses; a node within half of it has"
-        " reached one [m, rotations scaled by the object's radius]",
+        " reached one [m, rotations scaled by the object's radius]; unset: a tenth of the"
+        " object's distance from start to goal, at most 0.05",
     )
     guide_stall_limit: int = Field(
         30,

@@ -360,7 +360,7 @@ class Planner(Touch):
         if status is Status.SOLVED and cfg.drop_detours:
             path = drop_detours(s, path)
         if status is Status.SOLVED:
-            path = s.press(path)
+            path = tuple(s.press(list(path)))
         elapsed = time.perf_counter() - t0
         goal_distance = float(self.goal_dist[end])
         if status is not Status.SOLVED and best is not None and best[0] < goal_distance:

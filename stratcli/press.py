@@ -125,7 +125,7 @@ class Press:
         if not any(self.robot_pair[i] and self.object_side[i] for i in st.active):
             return None
         anchors = tuple(moved.get(_key(a), a) for a in st.anchors)
-        out = []
+        out: list[Waypoint] = []
         geo = self.geo
         shift = None  # the last waypoint's press: the next one starts from it pressed alike
         for wp in run:

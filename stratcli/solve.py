@@ -20,6 +20,7 @@ from stratcli.plan import (
 )
 from stratcli.plan import Waypoint as PlanWaypoint
 from stratcli.planner import Planner, PlanResult
+from stratcli.scale import SCALED
 from stratcli.scene import Scene, load_scene
 from stratcli.space import StratifiedSpace
 from stratcli.stratum import licq_rank, stack_rows
@@ -34,6 +35,7 @@ class Outcome:
     result: PlanResult
     plan: Plan
     path: Path | None
+    derived: dict[str, float]  # the scaled settings the task left unset, as derived
 
     @property
     def planning_time_s(self) -> float:
@@ -97,7 +99,14 @@ def plan_scene(
     scene: Scene, *, seed: int | None = None, time_limit: float | None = None
 ) -> PlanResult:
     """Plan on a built scene (the part a benchmark times, after model load)."""
-    space = StratifiedSpace(scene)
+    return plan_space(StratifiedSpace(scene), seed=seed, time_limit=time_limit)
+
+
+def plan_space(
+    space: StratifiedSpace, *, seed: int | None = None, time_limit: float | None = None
+) -> PlanResult:
+    """Plan on a built space (`plan_scene` after the space is made)."""
+    scene = space.scene
     check_start(space)
     planner = Planner(space, seed=scene.seed if seed is None else seed)
     return planner.solve(time_limit=time_limit)
@@ -179,14 +188,17 @@ def plan_task(
     path = default_plan_path(scene, seed) if out is None else Path(out)
     if write:
         _check_out(scene, path)
-    result = plan_scene(scene, seed=seed, time_limit=time_limit)
+    space = StratifiedSpace(scene)
+    given = scene.planner.model_fields_set
+    derived = {k: float(getattr(space.cfg, k)) for k in SCALED if k not in given}
+    result = plan_space(space, seed=seed, time_limit=time_limit)
     plan = to_plan(scene, result, seed=seed, plan_path=path)
     if write:
         try:
             save_plan(plan, path, scene.xml, scene.assets)
         except OSError as exc:
             raise StratError(f"cannot write the plan {path}: {exc}") from None
-    return Outcome(result, plan, path if write else None)
+    return Outcome(result, plan, path if write else None, derived)
 
 
 def _check_out(scene: Scene, path: Path) -> None:

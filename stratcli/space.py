@@ -31,6 +31,7 @@ from stratcli.placement import Placement
 from stratcli.press import Press
 from stratcli.projection import Projection, Projector
 from stratcli.rollout import Rollout
+from stratcli.scale import SceneScale
 from stratcli.scene import Scene
 from stratcli.topology import Topology
 from stratcli.tree import Segment, State, Waypoint
@@ -39,6 +40,7 @@ from stratcli.within import Geodesic
 __all__ = ["Segment", "Waypoint", "StratifiedSpace"]
 
 _APART_TOLS = 10.0  # an apart pair is queried within this many contact tolerances
+_CLEARANCE_CUTOFF = 0.05  # the robot's own clearance is measured this far (the scale's bound)
 
 
 class StratifiedSpace:
@@ -50,22 +52,18 @@ class StratifiedSpace:
 
     def __init__(self, scene: Scene):
         self.scene = scene
-        cfg = scene.planner
-        self._cfg = cfg
         m = scene.model
         self.model = m
         self.pairs = scene.pairs
-        # a pair that must stay apart matters only within a few tolerances: every check
-        # and repair of one looks at gaps under 5 contact_tol
-        self.geo = Geometry(
-            m, scene.pairs, cutoff=cfg.cutoff, apart_cutoff=_APART_TOLS * cfg.contact_tol
-        )
+        self.goal = Goal(scene.goal, scene.planner.goal_margin)
+        topo, metric = self._measure(scene)
+        cfg = self._cfg = self.scale.resolve(scene.planner)
+        if cfg.cutoff != self.geo.cutoff:
+            topo, metric = self._measure(scene, cfg.cutoff)
         self.contact_tol = cfg.contact_tol
         self.offset = 0.5 * cfg.contact_tol
-        self.goal = Goal(scene.goal, cfg.goal_margin)
         self.min_contacts = scene.min_contacts
 
-        topo = self.topo = Topology(scene, self.geo)
         self.nq, self.nv = topo.nq, topo.nv
         self.robot_cols, self.object_cols, self.all_cols = (
             topo.robot_cols,
@@ -87,7 +85,6 @@ class StratifiedSpace:
         self.supported = topo.supported
         self.cols_for = topo.cols_for
 
-        metric = self.metric = Metric(topo, self.geo, cfg.object_weight)
         self.weights = metric.weights
         self.difference = metric.difference
         self.differences = metric.differences
@@ -149,14 +146,44 @@ class StratifiedSpace:
         self.make = self.moves.make
         self.break_contact = self.moves.break_contact
 
+    def _measure(self, scene: Scene, cutoff: float | None = None) -> tuple[Topology, Metric]:
+        """The geometry (queries to `cutoff`, else the task's), topology and metric, and
+        the scene's scale (`stratcli.scale`) measured at the start."""
+        m, cfg = scene.model, scene.planner
+        # a pair that must stay apart matters only within a few tolerances: every check
+        # and repair of one looks at gaps under 5 contact_tol
+        self.geo = Geometry(
+            m,
+            scene.pairs,
+            cutoff=cfg.cutoff if cutoff is None else cutoff,
+            apart_cutoff=_APART_TOLS * cfg.contact_tol,
+        )
+        topo = self.topo = Topology(scene, self.geo)
+        metric = self.metric = Metric(topo, self.geo, cfg.object_weight)
+        q0 = topo.start_q
+        goal = self.goal.apply(q0) if len(topo.object_cols) and self.goal.moves_object else q0
+        own = [scene.pairs[i] for i in topo.robot_self_pairs()]
+        clearance = (
+            Geometry(m, own, cutoff=_CLEARANCE_CUTOFF, jacobians=False).min_gap(q0)
+            if own
+            else math.inf
+        )
+        self.scale = SceneScale(
+            object_radius=topo.object_radius(),
+            goal_distance=float(metric.object_distances(q0[None], goal)[0]),
+            robot_clearance=float(clearance),
+        )
+        return topo, metric
+
     @property
     def cfg(self) -> PlannerConfig:
-        """The planner's settings, shared by the parts that read them."""
+        """The planner's settings, shared by the parts that read them: the task's, with
+        the scaled settings it leaves unset derived from the scene (`stratcli.scale`)."""
         return self._cfg
 
     @cfg.setter
     def cfg(self, cfg: PlannerConfig) -> None:
-        self._cfg = cfg
+        cfg = self._cfg = self.scale.resolve(cfg)
         for part in (self.placement, self.geodesic, self.refiner, self.moves):
             part.cfg = cfg
 

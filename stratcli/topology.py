@@ -241,22 +241,47 @@ class Topology:
         radius about the joint for a rotation (a turn of 1 rad moves its far points that
         far), so that object poses compare in metres."""
         m = self.model
-        d = kinematics(m, self.start_q)
         scale = np.ones(len(self.object_cols))
-        for j in range(m.njnt):
-            da = int(m.jnt_dofadr[j])
-            if da not in set(self.object_cols.tolist()):
-                continue
+        for j in self._object_joints():
             if int(m.jnt_type[j]) == JOINT_SLIDE:
                 continue
-            anchor = d.xanchor[j]
-            r = 0.0
-            for g in range(m.ngeom):
-                if self.moves_with_object(int(m.geom_bodyid[g])):
-                    r = max(
-                        r, float(np.linalg.norm(d.geom_xpos[g] - anchor)) + float(m.geom_rbound[g])
-                    )
+            da = int(m.jnt_dofadr[j])
             width = 3 if int(m.jnt_type[j]) == JOINT_BALL else 1
             for k in range(da, da + width):
-                scale[int(np.searchsorted(self.object_cols, k))] = max(r, 1e-3)
+                scale[int(np.searchsorted(self.object_cols, k))] = max(self._radius_about(j), 1e-3)
         return scale
+
+    def _object_joints(self) -> list[int]:
+        """The passive joints, in model order."""
+        cols = set(self.object_cols.tolist())
+        return [j for j in range(self.model.njnt) if int(self.model.jnt_dofadr[j]) in cols]
+
+    def _radius_about(self, joint: int, body: bool = False) -> float:
+        """How far the object's geoms reach from a joint's anchor at the start (`body`:
+        from the origin of the joint's body) [m]."""
+        m = self.model
+        d = kinematics(m, self.start_q)
+        anchor = d.xpos[int(m.jnt_bodyid[joint])] if body else d.xanchor[joint]
+        r = 0.0
+        for g in range(m.ngeom):
+            if self.moves_with_object(int(m.geom_bodyid[g])):
+                r = max(r, float(np.linalg.norm(d.geom_xpos[g] - anchor)) + float(m.geom_rbound[g]))
+        return r
+
+    def object_radius(self) -> float:
+        """The object's radius about the origin of its first passive joint's body (a slide's
+        anchor stays where the slide starts) [m]; 0: no object."""
+        joints = self._object_joints()
+        return self._radius_about(joints[0], body=True) if joints else 0.0
+
+    def robot_self_pairs(self) -> list[int]:
+        """The pairs that must stay apart between two of the robot's own bodies."""
+        robot = set(self.robot_cols.tolist())
+        return [
+            i
+            for i, p in enumerate(self.pairs)
+            if not p.contact
+            and not self.object_side[i]
+            and self.moves_with(p.body1_id, robot)
+            and self.moves_with(p.body2_id, robot)
+        ]

@@ -17,6 +17,5 @@ start:
 goal:
   active: [floor, wall]
 planner:
-  step: 0.02
   time_limit: 10.0
 seed: 0

@@ -42,15 +42,6 @@ goal:
     yaw_deg: -90  # clockwise, against the turn of the way round: one face cannot push it there
     pos_tol: 0.02
     yaw_tol_deg: 10
-# why each setting: docs/planner.md, "The shipped tasks"; measurements: docs/experiments/
 planner:
-  step: 0.06  # longer geodesic steps than the default: fewer waypoints, each still checked
-  restart_nodes: 600  # a tree this large unsolved starts afresh: it cuts the slow tail
-  free_stride: 4  # the arm alone may take 4 steps at once where the lever bound shows room
-  push_follows: true  # a push moves the gripper's contact point with the block's: no slip
-  time_limit: 30.0
-  cutoff: 0.05
-  object_focus: 1.0  # every growth pushes the block, along its guide or toward a drawn pose
-  stalled_extends: true  # a growth with no pose left to push from extends the tree instead
-  guide_bias: 0.9  # nine in ten object growths aim at the guide's next poses
+  time_limit: 30.0  # every other setting is a default; the scaled ones follow the scene
 seed: 0

@@ -42,7 +42,7 @@ goal:
     yaw_deg: -90  # clockwise, against the turn of the way round: one face cannot push it there
     pos_tol: 0.02
     yaw_tol_deg: 10
-# why each setting: docs/planner.md, "The shipped tasks"; measurements: docs/experiments/
+# the settings the shipped T-block carried until c9f2adb (docs/experiments/2026-12-23-scaled-defaults.md), with the quasi-static condition
 planner:
   mechanics: quasistatic  # the object moves only as its held contacts can push it
   step: 0.06  # longer geodesic steps than the default: fewer waypoints, each still checked
