@@ -60,16 +60,8 @@ start:
 goal:
   # 120 degrees clockwise about the world y axis
   ball: {joint: cube_ball, axis: [0, 1, 0], angle_deg: -120, tol_deg: 10}
-# why each setting: docs/planner.md, "The shipped tasks"; measurements: docs/experiments/
 planner:
-  cutoff: 0.03  # the hand's links are centimetres apart: queries only for the pairs that can matter
-  reach: 0.03
-  standoff: 0.01
-  slide_gap: 0.0025  # the finger bases sit 5-7 mm from their own middle links: slide later
-  time_limit: 60.0
-  guide_spacing: 0.01  # guide poses about 10 degrees apart on the cube's 55 mm radius
-  probe_push: true  # a placement is kept only where one push step from it turns the cube
-  restart_nodes: 1200  # a tree this large unsolved starts afresh: the time to solve has a long tail
+  time_limit: 60.0  # every other setting is a default; the scaled ones follow the hand's size
 physics:
   contact_friction: 1.0  # the fingertips' rubber: they stick
 seed: 0
