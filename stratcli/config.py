@@ -124,7 +124,8 @@ class PlannerConfig(BaseModel):
         True,
         description="a push moves the robot so that each held contact's robot point follows"
         " its object point (no slip): the contact stays where it was made on the object;"
-        " false: the least robot motion that keeps the contacts closed, the contact sliding",
+        " false: the least robot motion that keeps the contacts closed, the contact sliding"
+        " (so always under `mechanics: simulated`, where physics decides the sliding)",
     )
     object_focus: float = Field(
         1.0,

@@ -252,7 +252,8 @@ class Geodesic:
             return End.CONE
         d = P @ d_obj
         want = d_obj
-        if self.cfg.push_follows:
+        if self.cfg.push_follows and self.rollout is None:
+            # (not in a simulated push: there physics decides where the contact slides);
             # a surface held on the way (the table under the hand) bends the followed
             # motion least: the slide projects it, not the object motion alone, which
             # would throw the following away near such a surface

@@ -154,8 +154,8 @@ def test_a_surface_is_slid_along_only_below_slide_gap(slide_gap: float, held: bo
     (the move slides along it); with 2 mm the gap may close to 3 mm, so the step is kept."""
     scene = load_scene(TASKS / "planar_push.yaml")
     scene = dataclasses.replace(
-        scene, planner=scene.planner.model_copy(update={"slide_gap": slide_gap})
-    )
+        scene, planner=scene.planner.model_copy(update={"slide_gap": slide_gap, "step": 0.02})
+    )  # a 2 mm approach to the face per step (the block's own step would be 2.4 mm)
     space = StratifiedSpace(scene)
     q = space.start_q.copy()
     m = space.model

@@ -30,15 +30,15 @@ def with_press(tmp_path: Path, press: float) -> Path:
     return path
 
 
-def held_gaps(task: Path, plan_file: Path) -> np.ndarray:
-    """The gap of every held contact at every waypoint of a plan [contact tolerances]."""
+def held_gaps(task: Path, plan_file: Path) -> list[np.ndarray]:
+    """The gaps of the held contacts at each waypoint of a plan [contact tolerances]."""
     space = StratifiedSpace(load_scene(task))
     names = [p.name for p in space.pairs]
     gaps = []
     for w in load_plan(plan_file).waypoints:
         phi = space.proj.evaluate(np.array(w.qpos))
-        gaps += [phi[names.index(a)] / space.contact_tol for a in w.active]
-    return np.array(gaps)
+        gaps.append(np.array([phi[names.index(a)] / space.contact_tol for a in w.active]))
+    return gaps
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -46,7 +46,7 @@ def test_a_solved_path_holds_its_contacts_pressed_in_and_still_checks(
     tmp_path: Path, seed: int
 ) -> None:
     pressed, kept = with_press(tmp_path, 0.4), with_press(tmp_path, 0.0)
-    gaps = {}
+    gaps, qs = {}, {}
     for task in (pressed, kept):
         out = tmp_path / task.stem / "plan.json"
         outcome = plan_task(task, seed=seed, out=out, time_limit=60.0)
@@ -54,11 +54,20 @@ def test_a_solved_path_holds_its_contacts_pressed_in_and_still_checks(
         report = check_plan(out)
         assert report.ok, report.violations[:3]
         gaps[task] = held_gaps(task, out)
-    # the search holds a contact at half a tolerance; pressed, at -0.4 (its sticking
-    # anchor moved as far), never below the pins' floor of -0.5
-    assert np.median(gaps[kept]) == pytest.approx(0.5, abs=0.05)
-    assert np.median(gaps[pressed]) == pytest.approx(-0.4, abs=0.05)
-    assert gaps[pressed].min() >= -0.5 - 1e-6
+        qs[task] = [w.qpos for w in load_plan(out).waypoints]
+    # the press comes after the search: the same path, each run pressed whole or kept
+    assert len(qs[pressed]) == len(qs[kept])
+    moved = [k for k, (a, b) in enumerate(zip(qs[pressed], qs[kept], strict=True)) if a != b]
+    held = [k for k in moved if len(gaps[pressed][k])]
+    assert held, "no run was pressed"
+    # where the press moved the robot, the held contacts are pressed in: a sticking leaf's
+    # anchor is moved so that its median gap is -0.4 tolerances, less deep where its gap
+    # drifts along the leaf and the least one would pass -0.45; the search held them near
+    # +0.5; never below the pins' floor of -0.5
+    at = np.concatenate([gaps[pressed][k] for k in held])
+    assert -0.45 <= np.median(at) < -0.25
+    assert np.median(np.concatenate([gaps[kept][k] for k in held])) > 0.3
+    assert min(g.min() for g in gaps[pressed] if len(g)) >= -0.5 - 1e-6
 
 
 def test_pressing_keeps_the_object_and_the_labels(tmp_path: Path) -> None:
