@@ -40,7 +40,7 @@ from stratcli.within import Geodesic
 __all__ = ["Segment", "Waypoint", "StratifiedSpace"]
 
 _APART_TOLS = 10.0  # an apart pair is queried within this many contact tolerances
-_CLEARANCE_CUTOFF = 0.05  # the robot's own clearance is measured this far (the scale's bound)
+_CLEARANCE_CUTOFF = 0.05  # a clearance over 1 cm leaves every default; measured well past it
 
 
 class StratifiedSpace:

@@ -43,5 +43,5 @@ goal:
     pos_tol: 0.02
     yaw_tol_deg: 10
 planner:
-  time_limit: 30.0  # every other setting is a default; the scaled ones follow the scene
+  time_limit: 60.0  # every other setting is a default; the scaled ones follow the scene
 seed: 0

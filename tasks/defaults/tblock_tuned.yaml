@@ -90,5 +90,5 @@ planner:
   restart_nodes: 600
   free_stride: 4
   guide_bias: 0.9
-  time_limit: 30.0
+  time_limit: 60.0
 seed: 0
