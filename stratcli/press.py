@@ -129,11 +129,12 @@ class Press:
         geo = self.geo
         shift = None  # the last waypoint's press: the next one starts from it pressed alike
         for wp in run:
-            q0 = wp.state.q if shift is None else geo.integrate(wp.state.q, shift)
+            # the last press carried onto the next waypoint may take a joint past its limit
+            q0 = wp.state.q if shift is None else self.proj.clip(geo.integrate(wp.state.q, shift))
             pr = self.pressed.project(
                 q0, st.active, anchors, self.robot_cols, max_iter=20, through=True
             )
-            if not pr.converged or pr.active != st.active:
+            if not pr.converged or pr.active != st.active or not self.proj.within_limits(pr.q):
                 return None
             self.proj.evaluate(pr.q)
             faces = self.faces.kept(out[-1].state.faces if out else wp.state.faces, st.active)

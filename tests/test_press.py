@@ -5,6 +5,7 @@ second each)."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -83,3 +84,22 @@ def test_pressing_keeps_the_object_and_the_labels(tmp_path: Path) -> None:
     assert np.allclose(
         [w.qpos[obj] for w in a.waypoints], [w.qpos[obj] for w in b.waypoints], atol=1e-12
     )
+
+
+@pytest.mark.skipif(
+    not os.environ.get("MENAGERIE_ROOT"),
+    reason="MENAGERIE_ROOT is unset: point it at a local mujoco_menagerie copy",
+)
+def test_a_press_carried_onto_the_next_waypoint_keeps_the_joints_in_range(
+    tmp_path: Path,
+) -> None:
+    """Cube seed 1022 (held out): a press carried from one waypoint onto the next took the
+    ring finger's distal joint 1.2 mrad past its limit, which `strat check` refused; the
+    press now keeps every joint within its range, and the plan checks."""
+    out = tmp_path / "plan.json"
+    outcome = plan_task(TASKS / "cube.yaml", seed=1022, out=out, time_limit=120.0)
+    assert outcome.result.solved
+    space = StratifiedSpace(load_scene(TASKS / "cube.yaml"))
+    assert all(space.proj.within_limits(np.array(w.qpos)) for w in load_plan(out).waypoints)
+    report = check_plan(out)
+    assert report.ok, report.violations[:3]
