@@ -24,7 +24,7 @@ from stratcli.config import PlannerConfig
 
 __all__ = ["SCALED", "SceneScale"]
 
-# the settings derived where unset; each keeps its default where the scene is no smaller
+# the settings derived where a task leaves them unset
 SCALED = ("step", "guide_spacing", "reach", "standoff", "slide_gap", "cutoff")
 
 _STEP_PER_RADIUS = 0.4
