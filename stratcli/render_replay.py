@@ -14,6 +14,7 @@ import math
 import os
 from collections.abc import Iterator
 from types import SimpleNamespace
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -102,6 +103,28 @@ def _open(plan_path: str | os.PathLike[str], traced: Traced, width: int, height:
     return _Scenes(plan, model, traced, width / (height - band), camera), font, band
 
 
+def _frame_pair(
+    scenes: _Scenes,
+    plan_r: mujoco.Renderer,
+    sim_r: mujoco.Renderer,
+    k: int,
+    f: float,
+    font: Any,
+    band: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The plan's frame and the replay's at fraction f of segment k, captioned where
+    `band` leaves room."""
+    pose(scenes.model, scenes.data, scenes.plan_pose(k, f))
+    q, reached = scenes.sim_pose(k, f)
+    pose(scenes.sim, scenes.sim_data, q)
+    plan_img = _draw(plan_r, scenes.data, scenes.cam)
+    sim_img = _draw(sim_r, scenes.sim_data, scenes.cam)
+    if band:
+        plan_img = _label(plan_img, "plan: " + _caption(scenes.plan, k), font, band)
+        sim_img = _label(sim_img, scenes.sim_caption(reached), font, band)
+    return plan_img, sim_img
+
+
 def render_replay_storyboard(
     plan_path: str | os.PathLike[str],
     traced: Traced,
@@ -132,14 +155,7 @@ def render_replay_storyboard(
     sim_r = open_renderer(scenes.sim, width, height - band)
     try:
         for i, k in enumerate(picks):
-            pose(scenes.model, scenes.data, scenes.plan_pose(k, 0.0))
-            q, reached = scenes.sim_pose(k, 0.0)
-            pose(scenes.sim, scenes.sim_data, q)
-            top = _draw(plan_r, scenes.data, scenes.cam)
-            bottom = _draw(sim_r, scenes.sim_data, scenes.cam)
-            if band:
-                top = _label(top, "plan: " + _caption(scenes.plan, k), font, band)
-                bottom = _label(bottom, scenes.sim_caption(reached), font, band)
+            top, bottom = _frame_pair(scenes, plan_r, sim_r, k, 0.0, font, band)
             x = i * (width + _GAP)
             sheet[:height, x : x + width] = top
             sheet[height + _GAP :, x : x + width] = bottom
@@ -179,14 +195,7 @@ def render_replay_video(
 
     def frames() -> Iterator[np.ndarray]:
         for k, f in stations(scenes.plan, scenes.model, count):
-            pose(scenes.model, scenes.data, scenes.plan_pose(k, f))
-            q, reached = scenes.sim_pose(k, f)
-            pose(scenes.sim, scenes.sim_data, q)
-            left = _draw(plan_r, scenes.data, scenes.cam)
-            right = _draw(sim_r, scenes.sim_data, scenes.cam)
-            if band:
-                left = _label(left, "plan: " + _caption(scenes.plan, k), font, band)
-                right = _label(right, scenes.sim_caption(reached), font, band)
+            left, right = _frame_pair(scenes, plan_r, sim_r, k, f, font, band)
             img = np.full((height, full_w, 3), 255, dtype=np.uint8)
             img[:, :width], img[:, width + _GAP :] = left, right
             yield img
