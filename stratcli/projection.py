@@ -25,7 +25,9 @@ _HOLD_ITERS = 5  # Newton iterations a hold may take
 
 
 _SWEEP_DEPTH = 8  # halvings of a step before a gap is called uncertain
-_HELD_SAMPLES = (0.5, 0.25, 0.75)  # where a held contact's gap is evaluated on a step
+# a held contact may dip this many contact tolerances between waypoints: above the -1 that
+# `strat check` allows, so a step the bisection clears always passes the check
+_HELD_FLOOR = -0.9
 
 
 @dataclass(frozen=True)
@@ -202,11 +204,11 @@ class Projector:
         Pairs not held: bisection with the lever bound. A piece [a, b] whose gaps at its
         ends are phi_a, phi_b keeps every gap above (phi_a + phi_b - rate (b - a)) / 2
         (rate = levers @ |dq|), so only pieces where that bound reaches the surface are
-        split and evaluated. Held pairs: their gap stays near zero by construction, where
-        that bound proves nothing, so they are evaluated at the quarter points, the
-        bound's slack left to `strat check`'s continuous sweep. Pairs already past their
-        surface at an end are the caller's to judge. The pieces are evaluated for the
-        geom pairs in doubt alone (`Geometry.geom_gaps_at`), leaving the geometry at q1."""
+        split and evaluated. Held pairs alike, against a floor of `_HELD_FLOOR`
+        tolerances: their gaps start near zero, so their pieces are split finer. Pairs
+        already past their surface at an end are the caller's to judge. The pieces are
+        evaluated for the geom pairs in doubt alone (`Geometry.geom_gaps_at`), leaving the
+        geometry at q1."""
         return crossings(
             self.geo,
             self.levers,
@@ -222,8 +224,8 @@ class Projector:
     def segment_clear(
         self, q0: np.ndarray, q1: np.ndarray, phi0: np.ndarray, held: Sequence[int]
     ) -> bool:
-        """Whether no pair passes its surface between q0 and q1 (`crossings`; the `held`
-        ones are sampled). Leaves the geometry at q1."""
+        """Whether no pair passes its surface between q0 and q1 (`crossings`). Leaves
+        the geometry at q1."""
         phi1 = self.evaluate(q1)
         return not self.crossings(q0, phi0, q1, phi1, self._mask(held)).any()
 
@@ -429,8 +431,8 @@ def crossings(
     """`Projector.crossings` on a geometry and a lever bound (None: the midpoint alone);
     `apart` marks the pairs that must stay apart."""
     floor = np.where(apart, 0.0, -0.6 * contact_tol)
+    floor[held & ~apart] = _HELD_FLOOR * contact_tol
     clear = (phi0 > floor) & (phi1 > floor)
-    watch = ~held & clear
     dq = geo.difference(q0, q1)
     none = np.zeros(len(phi0), dtype=bool)
     if levers is None:  # no bound: the midpoint alone
@@ -441,7 +443,7 @@ def crossings(
         out[pairs[owner[bad]]] = True
         return out
     rate = levers @ np.abs(dq)
-    doubt = np.flatnonzero(watch & (0.5 * (phi0 + phi1 - rate) <= floor))
+    doubt = np.flatnonzero(clear & (0.5 * (phi0 + phi1 - rate) <= floor))
     if len(doubt):
         # down to the geom pairs: the geometry is at q1 (the caller evaluated it), so
         # its per-geom-pair gaps there are known; at q0 the pair's gap bounds them all
@@ -471,18 +473,4 @@ def crossings(
                 return out
             stack.append((mid, b, idx, gm, gb, depth + 1))
             stack.append((a, mid, idx, ga, gm, depth + 1))
-    held_clear = np.flatnonzero(held & clear & (rate > 0.0))
-    if len(held_clear):
-        gps, owner = geo.geom_pair_of(held_clear)
-        pair = held_clear[owner]
-        # only the geom pairs the bound leaves in doubt (a held contact's own, not the
-        # hand's far boxes) are sampled
-        keep = 0.5 * (phi0[pair] + geo.phi_gp[gps] - rate[pair]) <= floor[pair]
-        gps, pair = gps[keep], pair[keep]
-        for t in _HELD_SAMPLES if len(gps) else ():
-            bad = geo.geom_gaps_at(geo.integrate(q0, t * dq), gps) <= floor[pair]
-            if bad.any():
-                out = none.copy()
-                out[pair[bad]] = True
-                return out
     return none

@@ -290,6 +290,20 @@ def test_a_pressed_contact_stays_on_the_face_it_keeps(tmp_path: Path) -> None:
     assert report.ok, report.violations[:3]
 
 
+def test_a_held_contact_never_dips_past_the_check_between_waypoints(tmp_path: Path) -> None:
+    """Seed 17: a step whose held `push_hand` contact is +0.5 mm at both ends dipped to
+    -1.008 mm a third of the way along (the hand's and the fingers' geoms taking turns as
+    the nearest), between the points where the planner sampled it; held pairs are now
+    swept with the lever bound, so `strat check`'s continuous sweep passes the plan."""
+    from stratcli.check import check_plan
+    from stratcli.solve import plan_task
+
+    out = tmp_path / "tblock-17.json"
+    assert plan_task(TASK, seed=17, out=out, time_limit=120.0).result.solved
+    report = check_plan(out)
+    assert report.ok, report.violations[:3]
+
+
 def _placement(
     space: StratifiedSpace, q: np.ndarray, pair: int, desired: np.ndarray, *, admits: bool
 ) -> Projection:
