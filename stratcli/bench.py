@@ -144,7 +144,7 @@ def run_trial(spec: TrialSpec) -> dict[str, object]:
             n=int(scene.model.nv - len(scene.locked_dofs)),
             pairs=len(scene.pairs),
             faults=result.stats.faults,  # rejected projections by reason (not in the plan)
-            restarts=result.stats.restarts,  # trees discarded (`restart_nodes`)
+            restarts=result.stats.restarts,  # trees discarded for fresh ones
             evaluations=result.stats.evaluations,  # the search's work, free of machine drift
         )
         if spec.simulate and result.solved and scene.passive_joints:

@@ -33,6 +33,20 @@ class PlannerConfig(BaseModel):
         " (a seed caught in a region it cannot leave gets a fresh chance, where the time to"
         " solve has a long tail); 0: never",
     )
+    restart_stall: float = Field(
+        2.0,
+        ge=0,
+        description="a tree that has grown to this many times its size when it last came 1 %"
+        " closer to the goal is discarded and the search starts again from the start, once"
+        " it holds `restart_floor` nodes (doubled at each restart, so that a task that needs"
+        " large trees still gets them); 0: never",
+    )
+    restart_floor: int = Field(
+        200,
+        gt=0,
+        description="the nodes a tree holds at least before `restart_stall` may discard it"
+        " (doubled at each restart)",
+    )
     goal_bias: float = Field(0.3, ge=0, le=1, description="probability that a target is the goal")
     goal_margin: float = Field(
         0.5,

@@ -16,6 +16,7 @@ before the search (`stratcli.guide`) and planned anew when the tree stops advanc
 from __future__ import annotations
 
 import enum
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -61,7 +62,7 @@ class PlanStats:
     faults: dict[str, int] = field(default_factory=dict)  # rejected projections by reason
     goal_distance: float = 0.0
     moves: dict[str, int] = field(default_factory=dict)  # segments tried, by move and end
-    restarts: int = 0  # trees discarded for a fresh one (`restart_nodes`)
+    restarts: int = 0  # trees discarded for a fresh one (`restart_stall`, `restart_nodes`)
     # distance evaluations of the search (`Geometry.evaluations`): its work, which the
     # same seed repeats exactly while its time drifts with the machine's speed
     evaluations: int = 0
@@ -107,6 +108,8 @@ class Planner(Touch):
         that placed contacts are kept: they describe the robot and the object)."""
         self.tree = Tree(self.cfg.max_nodes + 64, self.space.nq)
         self.goal_dist: list[float] = []
+        self._closest = math.inf  # the least goal distance so far, and the tree's size
+        self._closer_at = 0  # when it last came 1 % closer (`restart_stall`)
         self._solved_node = -1
         self.guide: ObjectGuide | None = None  # the object's path alone, planned in solve
         self._guide_stall = 0  # growths aimed at the guide since it last advanced
@@ -139,6 +142,8 @@ class Planner(Touch):
             return k
         gd = self.space.goal.distance(state.q, state.active)
         self.goal_dist.append(gd)
+        if gd < 0.99 * self._closest:
+            self._closest, self._closer_at = gd, len(self.goal_dist)
         if gd <= self.space.goal.margin and self._solved_node < 0:
             self._solved_node = k
         if self.guide is not None and self.guide.update(self.space, state.q):
@@ -329,7 +334,7 @@ class Planner(Touch):
             if time.perf_counter() - t0 > time_limit:
                 status = Status.TIME_LIMIT
                 break
-            if cfg.restart_nodes and len(self.tree.states) >= cfg.restart_nodes:
+            if self._stalled():
                 k = int(np.argmin(self.goal_dist))
                 if best is None or self.goal_dist[k] < best[0]:
                     best = (self.goal_dist[k], self._path_to(k))
@@ -378,6 +383,16 @@ class Planner(Touch):
         st.faults = dict(sorted(s.faults.items()))
         st.goal_distance = 0.0 if status is Status.SOLVED else goal_distance
         return PlanResult(status, path, st)
+
+    def _stalled(self) -> bool:
+        """Whether the tree is to be discarded for a fresh one: it has `restart_nodes`
+        nodes, or it has grown `restart_stall` times since it last came closer to the
+        goal and holds `restart_floor` nodes, doubled for each restart so far."""
+        cfg, n = self.cfg, len(self.tree.states)
+        if cfg.restart_nodes and n >= cfg.restart_nodes:
+            return True
+        floor = cfg.restart_floor * 2**self.stats.restarts
+        return bool(cfg.restart_stall) and n >= floor and n >= cfg.restart_stall * self._closer_at
 
     def _start_tree(self) -> None:
         """Root the (empty) tree at the start, after planning the guide from there."""

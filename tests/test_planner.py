@@ -245,7 +245,12 @@ def _restarting(restart_nodes: int) -> StratifiedSpace:
     """planar_push with 1 cm steps (its trees grow past 50 nodes so) and `restart_nodes`."""
     scene = load_scene(TASKS / "planar_push.yaml")
     cfg = scene.planner.model_copy(
-        update={"restart_nodes": restart_nodes, "step": 0.01, "max_nodes": 60000}
+        update={
+            "restart_nodes": restart_nodes,
+            "restart_stall": 0.0,
+            "step": 0.01,
+            "max_nodes": 60000,
+        }
     )
     return StratifiedSpace(dataclasses.replace(scene, planner=cfg))
 

@@ -138,6 +138,31 @@ def test_restarts_discard_a_tree_that_grew_too_far() -> None:
     assert np.array_equal(result.path[0].state.q, space.start_q)
 
 
+def test_a_tree_that_stops_coming_closer_is_restarted_at_a_doubling_floor() -> None:
+    """planner.restart_stall: the square cannot be pushed, so no tree comes closer to the
+    goal than its root; each is discarded once it holds the floor of nodes, which doubles
+    at each restart (3, 6, 12, ...), so a task that needs a large tree still grows one."""
+    cfg = FakeSpace().cfg.model_copy(
+        update={"restart_stall": 2.0, "restart_floor": 3, "time_limit": 2.0}
+    )
+    space = FakeSpace(cfg=cfg, pushable=False)
+    planner = Planner(space, seed=1)
+    sizes: list[int] = []
+    new_tree = planner._new_tree
+
+    def discard() -> None:
+        sizes.append(len(planner.tree.states))
+        new_tree()
+
+    planner._new_tree = discard  # type: ignore[method-assign]
+    result = planner.solve()
+    assert result.status is Status.TIME_LIMIT
+    discarded = sizes
+    assert len(discarded) >= 2 and result.stats.restarts == len(discarded)
+    for k, n in enumerate(discarded):
+        assert 3 * 2**k <= n < 3 * 2**k + 8, discarded  # an extension may add several
+
+
 def test_a_state_already_in_the_tree_is_not_added_again() -> None:
     space = FakeSpace()
     planner = _planner_at(space, (-0.4, 0.0, 0.0, 0.0))

@@ -242,7 +242,8 @@ def test_a_push_that_keeps_its_contact_set_seldom_closes_another() -> None:
     # whose plain pushes close a second contact, against 53 and 8 here), grown with the
     # settings the task carried when this was measured (its defaults now grow another)
     old = {"step": 0.06, "free_stride": 4, "guide_bias": 0.9, "guide_spacing": 0.05}
-    update = {**old, "restart_nodes": 600, "object_focus": 0.9, "stalled_extends": False}
+    update = {**old, "restart_nodes": 600, "restart_stall": 0.0}
+    update |= {"object_focus": 0.9, "stalled_extends": False}
     space.cfg = space.cfg.model_copy(update=update)
     planner = Planner(space, seed=0)
     planner.solve(time_limit=30)

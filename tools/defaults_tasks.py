@@ -31,6 +31,7 @@ OLD_DEFAULTS: dict[str, object] = {
     "push_follows": False,
     "object_focus": 0.7,
     "stalled_extends": False,
+    "restart_stall": 0.0,
 }
 
 # each shipped task's planner section until c9f2adb (its time_limit is the task's own)

@@ -127,6 +127,7 @@ planner:
   push_follows: false
   object_focus: 0.7
   stalled_extends: false
+  restart_stall: 0.0
   probe_push: true
   restart_nodes: 1200
   time_limit: 60.0

@@ -50,6 +50,7 @@ planner:
   push_follows: false
   object_focus: 0.7
   stalled_extends: false
+  restart_stall: 0.0
   time_limit: 60.0
 physics:
   contact_friction: 1.0

@@ -30,5 +30,6 @@ planner:
   push_follows: false
   object_focus: 0.7
   stalled_extends: false
+  restart_stall: 0.0
   time_limit: 10.0
 seed: 0

@@ -87,6 +87,7 @@ planner:
   push_follows: true
   object_focus: 1.0
   stalled_extends: true
+  restart_stall: 0.0
   restart_nodes: 600
   free_stride: 4
   guide_bias: 0.9
