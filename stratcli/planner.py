@@ -108,8 +108,8 @@ class Planner(Touch):
         that placed contacts are kept: they describe the robot and the object)."""
         self.tree = Tree(self.cfg.max_nodes + 64, self.space.nq)
         self.goal_dist: list[float] = []
-        self._closest = math.inf  # the least goal distance so far, and the tree's size
-        self._closer_at = 0  # when it last came 1 % closer (`restart_stall`)
+        self._closest = math.inf  # the least goal distance of the tree's nodes so far
+        self._closer_at = 0  # the tree's size when that last fell by 1 % (`restart_stall`)
         self._solved_node = -1
         self.guide: ObjectGuide | None = None  # the object's path alone, planned in solve
         self._guide_stall = 0  # growths aimed at the guide since it last advanced
