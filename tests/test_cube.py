@@ -5,12 +5,12 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
-import os
 from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
+from tests.markers import needs_menagerie
 
 from stratcli.goal import Goal, quat_angle
 from stratcli.planner import Planner, walk_counts
@@ -23,10 +23,7 @@ TASK = Path(__file__).resolve().parents[1] / "tasks" / "cube.yaml"
 FINGERS = ("if", "mf", "rf", "th")
 TIPS = {f"{f}_ds" for f in FINGERS}  # the distal bodies: tip pad and distal-link boxes
 
-pytestmark = pytest.mark.skipif(
-    not os.environ.get("MENAGERIE_ROOT"),
-    reason="MENAGERIE_ROOT is unset: point it at a local mujoco_menagerie copy",
-)
+pytestmark = needs_menagerie
 
 
 @pytest.fixture(scope="module")

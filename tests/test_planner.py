@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from tests.markers import needs_menagerie
 
 from stratcli.check import check_plan
 from stratcli.planner import Planner, walk_counts
@@ -112,10 +113,7 @@ def test_every_node_lies_on_its_stratum() -> None:
                 assert phi[i] > tol - 1e-9 if p.contact else phi[i] > 0
 
 
-_MENAGERIE = pytest.mark.skipif(
-    not os.environ.get("MENAGERIE_ROOT"),
-    reason="MENAGERIE_ROOT is unset: point it at a local mujoco_menagerie copy",
-)
+_MENAGERIE = needs_menagerie
 
 
 @pytest.mark.parametrize(

@@ -5,12 +5,12 @@ second each)."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from tests.markers import needs_menagerie
 
 from stratcli.check import check_plan
 from stratcli.plan import load_plan
@@ -86,10 +86,7 @@ def test_pressing_keeps_the_object_and_the_labels(tmp_path: Path) -> None:
     )
 
 
-@pytest.mark.skipif(
-    not os.environ.get("MENAGERIE_ROOT"),
-    reason="MENAGERIE_ROOT is unset: point it at a local mujoco_menagerie copy",
-)
+@needs_menagerie
 def test_a_press_carried_onto_the_next_waypoint_keeps_the_joints_in_range(
     tmp_path: Path,
 ) -> None:

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from tests.markers import needs_menagerie
 
 from stratcli.config import PlannerConfig
 from stratcli.scale import SCALED, SceneScale
@@ -77,10 +77,7 @@ def test_the_planar_block_is_measured(tmp_path: Path) -> None:
     assert space.cfg.guide_spacing == pytest.approx(expect / 10)
 
 
-@pytest.mark.skipif(
-    not os.environ.get("MENAGERIE_ROOT"),
-    reason="MENAGERIE_ROOT is unset: point it at a local mujoco_menagerie copy",
-)
+@needs_menagerie
 def test_the_hand_s_own_clearance_shrinks_its_gaps(tmp_path: Path) -> None:
     space = _scene_without_planner_keys("cube", tmp_path)
     own = space.topo.robot_self_pairs()

@@ -4,13 +4,13 @@ run end to end on a planned T-block seed."""
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 from test_check import make_plan, record, wp
+from tests.markers import needs_menagerie
 
 from stratcli.errors import StratError
 from stratcli.plan import GoalRecord, SE2GoalRecord, save_plan
@@ -165,9 +165,7 @@ def test_a_plan_without_an_object_is_refused(tmp_path: Path) -> None:
         simulate_plan(plan, path.with_name("model.xml"), Physics())
 
 
-@pytest.mark.skipif(
-    not os.environ.get("MENAGERIE_ROOT"), reason="needs Menagerie (set MENAGERIE_ROOT)"
-)
+@needs_menagerie
 def test_a_tblock_seed_planned_and_simulated_end_to_end(tmp_path: Path) -> None:
     from stratcli.solve import plan_task
 

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
+from tests.markers import needs_menagerie
 
 from stratcli.planner import Planner
 from stratcli.projection import Projection
@@ -16,10 +16,7 @@ from stratcli.space import StratifiedSpace
 
 TASK = Path(__file__).resolve().parents[1] / "tasks" / "tblock.yaml"
 
-pytestmark = pytest.mark.skipif(
-    not os.environ.get("MENAGERIE_ROOT"),
-    reason="MENAGERIE_ROOT is unset: point it at a local mujoco_menagerie copy",
-)
+pytestmark = needs_menagerie
 
 
 @pytest.fixture(scope="module")
