@@ -28,6 +28,7 @@ __all__ = ["ConeRow", "Cones", "Quasistatic"]
 
 _PUSH_DIRS = 8  # fixed directions a push may turn toward (see `Cones.push_direction`)
 _MECH_TOL = 0.05  # a twist within this of its size of the motion cone is admitted
+_MECH_INSET = 0.25  # a push steers into the cone with its edges moved this far to their mean
 
 
 class ConeRow(NamedTuple):
@@ -368,7 +369,7 @@ class Quasistatic:
         points = [(R.T @ (p - x))[:2] for p in under]
         self.order = np.array([cols["x"], cols["y"], cols["yaw"]], dtype=np.intp)
         self.ls = LimitSurface.of_support(np.array(points))
-        self.mu = float(scene.physics.contact_friction)
+        self.mu = float(scene.physics.contact_friction) * scene.planner.friction_margin
         self.body = body
 
     def motion_cone(self, cone: list[ConeRow]) -> np.ndarray:
@@ -399,7 +400,13 @@ class Quasistatic:
 
     def nearest(self, cone: list[ConeRow], want: np.ndarray) -> np.ndarray | None:
         """The object motion (over object_cols) the motion cone admits nearest `want`."""
-        twist = nearest_admitted(self.motion_cone(cone), want[self.order], self.ls.radius)
+        # steered inside the cone, not onto its edge: a push asked on the edge leaves it
+        # at the least error of execution (and turns the object where the cone ends)
+        gens = self.motion_cone(cone)
+        if len(gens):
+            mean = gens.mean(axis=0)
+            gens = (1.0 - _MECH_INSET) * gens + _MECH_INSET * mean
+        twist = nearest_admitted(gens, want[self.order], self.ls.radius)
         if twist is None:
             return None
         out = np.zeros_like(want)

@@ -178,6 +178,14 @@ class PlannerConfig(BaseModel):
         " ellipsoidal limit surface of its underside; planar objects only); simulated, each"
         " push step's object motion is the one `strat simulate`'s physics gives it",
     )
+    friction_margin: float = Field(
+        0.4,
+        gt=0,
+        le=1,
+        description="under `mechanics: quasistatic`, the fraction of"
+        " `physics.contact_friction` the motion cone is taken at: a push the planner admits"
+        " still sticks where the contacts' friction is lower than the task says",
+    )
     breaks: bool = Field(
         True,
         description="whether the planner may break a contact; false is an ablation: a task"
