@@ -4,12 +4,14 @@ of friction at its origin, c the limit surface's radius."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from stratcli.mechanics import LimitSurface, admits, motion_cone, nearest_admitted
 
+TASKS = Path(__file__).resolve().parent.parent / "tasks"
 LS = LimitSurface((0.0, 0.0), 0.03)
 A = 0.05  # half length: the -x face is at x = -A
 ORIGIN = np.zeros(2)
@@ -83,3 +85,48 @@ def test_the_limit_surface_of_a_uniform_grid() -> None:
     assert ls.centre == pytest.approx((0.01, 0.0))
     assert 0.02 < ls.radius < 0.04
     assert math.isfinite(ls.radius)
+
+
+def _two_finger_cones(tmp_path: Path, margin: float):  # noqa: ANN202 - a test helper
+    """The two-finger task's cone test with both fingers on the block's -y face (x = +-30
+    mm, 0.5 mm off it), planned at `margin` of its contact friction 1.0."""
+    import yaml
+
+    from stratcli.scene import load_scene
+    from stratcli.space import StratifiedSpace
+
+    src = TASKS / "ablation"
+    task = yaml.safe_load((src / "two_finger_push.yaml").read_text())
+    task["planner"]["friction_margin"] = margin
+    (tmp_path / "two_finger_push.xml").write_text((src / "two_finger_push.xml").read_text())
+    (tmp_path / "t.yaml").write_text(yaml.safe_dump(task))
+    space = StratifiedSpace(load_scene(tmp_path / "t.yaml"))
+    q = space.topo.start_q.copy()
+    y = -0.025 - 0.01 - 0.0005
+    q[:4] = [0.03, y, -0.03, y]
+    space.proj.evaluate(q)
+    return space.cones, space.cones.data((0, 1))
+
+
+@pytest.mark.parametrize(("margin", "admitted"), [(1.0, True), (0.4, False)])
+def test_friction_margin_narrows_the_motion_cone(
+    tmp_path: Path, margin: float, admitted: bool
+) -> None:
+    """Two fingers pushing a face: a translation 30 degrees off the normal (its force
+    through the centre meets the face between them) needs tan 30 = 0.58 of friction,
+    within the task's 1.0 but not within 0.4 of it; straight on is admitted at either."""
+    cones, cone = _two_finger_cones(tmp_path, margin)
+    slant = np.array([math.sin(math.radians(30)), math.cos(math.radians(30)), 0.0])
+    assert bool(cones.mech.admits(cone, slant[None, :])[0]) is admitted
+    assert bool(cones.mech.admits(cone, np.array([[0.0, 1.0, 0.0]]))[0])
+
+
+def test_a_push_steers_inside_the_motion_cone_not_onto_its_edge(tmp_path: Path) -> None:
+    """Asked to slide the block sideways along the fingers, the push the cone gives turns
+    less from the normal than the cone's edge (atan 0.4 = 21.8 degrees)."""
+    cones, cone = _two_finger_cones(tmp_path, 0.4)
+    twist = cones.mech.nearest(cone, np.array([1.0, 0.0, 0.0]))
+    assert twist is not None
+    angle = math.degrees(math.atan2(abs(twist[0]), twist[1]))
+    assert 0.0 < angle < math.degrees(math.atan(0.4)) - 1.0
+    assert bool(cones.mech.admits(cone, twist[None, :])[0])
