@@ -98,7 +98,7 @@ def _two_finger_cones(tmp_path: Path, margin: float):  # noqa: ANN202 - a test h
     src = TASKS / "ablation"
     task = yaml.safe_load((src / "two_finger_push.yaml").read_text())
     task["planner"]["friction_margin"] = margin
-    (tmp_path / "two_finger_push.xml").write_text((src / "two_finger_push.xml").read_text())
+    task["model"]["mjcf"] = str(src / task["model"]["mjcf"])
     (tmp_path / "t.yaml").write_text(yaml.safe_dump(task))
     space = StratifiedSpace(load_scene(tmp_path / "t.yaml"))
     q = space.topo.start_q.copy()

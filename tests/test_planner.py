@@ -11,7 +11,6 @@ from typing import Any
 
 import numpy as np
 import pytest
-from tests.markers import needs_menagerie
 
 from stratcli.check import check_plan
 from stratcli.planner import Planner, walk_counts
@@ -19,6 +18,7 @@ from stratcli.projection import Projection
 from stratcli.scene import load_scene
 from stratcli.solve import plan_scene, plan_task
 from stratcli.space import Segment, StratifiedSpace, Waypoint
+from tests.markers import needs_menagerie
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
 SEEDS = range(10)
@@ -113,16 +113,13 @@ def test_every_node_lies_on_its_stratum() -> None:
                 assert phi[i] > tol - 1e-9 if p.contact else phi[i] > 0
 
 
-_MENAGERIE = needs_menagerie
-
-
 @pytest.mark.parametrize(
     ("task", "spread", "slack"),
     [
         ("planar_push", 0.05, 1e-9),
         ("point2d", 0.05, 1e-9),
         # the Franka's mesh distances carry ~1e-4 m of convex-hull noise near edges
-        pytest.param("tblock", 0.03, 1e-4, marks=_MENAGERIE),
+        pytest.param("tblock", 0.03, 1e-4, marks=needs_menagerie),
     ],
 )
 def test_lever_bound_covers_every_gap_change(task: str, spread: float, slack: float) -> None:
