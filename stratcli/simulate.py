@@ -110,11 +110,17 @@ def physics_of(plan: Plan, plan_path: Path) -> Physics:
     """The `physics:` section of the plan's task file; the defaults where it has none.
 
     Raises:
+        PlanError: The plan's task file is not where the plan says.
         StratError: The task file does not read.
     """
     task_path = plan_path.parent / PurePosixPath(plan.task)
     if not task_path.is_file():
-        return Physics.model_validate({})
+        # a replay under physics the task did not state would judge the wrong robot
+        raise PlanError(
+            f"{plan_path}: the plan's task file {task_path} (key `task`, relative to the "
+            "plan's folder) does not exist, so its physics: section cannot be read. Replay "
+            "the plan where it was written, or beside its task file."
+        )
     return load_task(task_path).physics
 
 

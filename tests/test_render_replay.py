@@ -11,18 +11,29 @@ import re
 from pathlib import Path
 
 import numpy as np
+import pytest
 from PIL import Image
 from test_check import make_plan, record, wp
 from test_simulate import BLOCK, TOUCH
 from typer.testing import CliRunner
 
 from stratcli.cli import app
+from stratcli.errors import PlanError
 from stratcli.plan import GoalRecord, SE2GoalRecord, save_plan
 from stratcli.render_replay import render_replay_storyboard, render_replay_video
 from stratcli.simulate import trace_file
 
 ENV = {"COLUMNS": "400", "LINES": "200", "NO_COLOR": "1", "TERM": "dumb"}
 W, H = 160, 120
+TASK = """\
+name: t
+model: {mjcf: model.xml}
+passive: [bx, by, byaw]
+pairs: [{name: push, body1: pusher, body2: block, support: true}]
+start: {qpos: {px: -0.2}}
+goal:
+  se2: {joints: [bx, by, byaw], x: 0.05, y: 0.0, yaw_deg: 0.0, pos_tol: 0.002, yaw_tol_deg: 1.0}
+"""
 
 
 def block_plan(folder: Path, dist: float) -> Path:
@@ -49,6 +60,7 @@ def block_plan(folder: Path, dist: float) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / "plan.json"
     save_plan(plan, path, BLOCK)
+    (folder / plan.task).write_text(TASK, encoding="utf-8")  # the replay reads its physics
     return path
 
 
@@ -123,3 +135,15 @@ def test_simulate_command_refuses_a_folder_before_simulating(tmp_path: Path) -> 
     result = CliRunner(env=ENV).invoke(app, ["simulate", str(path), "--storyboard", str(tmp_path)])
     assert result.exit_code == 2
     assert "is a folder" in result.output and "simulating" not in result.output
+
+
+def test_a_plan_away_from_its_task_file_is_refused_not_replayed_under_defaults(
+    tmp_path: Path,
+) -> None:
+    path = block_plan(tmp_path, 0.05)
+    (tmp_path / "task.yaml").unlink()
+    with pytest.raises(PlanError, match=r"task file .*task\.yaml .*does not exist"):
+        trace_file(path)
+    result = CliRunner(env=ENV).invoke(app, ["simulate", str(path)])
+    assert result.exit_code == 2, result.output
+    assert "does not exist" in result.output and "Traceback" not in result.output
