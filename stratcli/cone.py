@@ -369,12 +369,23 @@ class Quasistatic:
         points = [(R.T @ (p - x))[:2] for p in under]
         self.order = np.array([cols["x"], cols["y"], cols["yaw"]], dtype=np.intp)
         self.ls = LimitSurface.of_support(np.array(points))
+        # the replay's pressure is not the uniform one assumed (a push above the support
+        # tips it toward the front feet): a push must hold under a limit surface of a
+        # smaller and a larger radius too (`planner.pressure_margin`)
+        k = scene.planner.pressure_margin
+        self.surfaces = (
+            [self.ls]
+            + [LimitSurface(self.ls.centre, self.ls.radius * f) for f in (1.0 - k, 1.0 / (1.0 - k))]
+            if k > 0
+            else [self.ls]
+        )
         self.mu = float(scene.physics.contact_friction) * scene.planner.friction_margin
         self.body = body
 
-    def motion_cone(self, cone: list[ConeRow]) -> np.ndarray:
+    def motion_cone(self, cone: list[ConeRow], ls: LimitSurface | None = None) -> np.ndarray:
         """Generators (k, 3) of the object twists (vx, vy, omega) its held contacts can
-        produce quasi-statically, at the geometry's current state."""
+        produce quasi-statically (against `ls`, else the nominal limit surface), at the
+        geometry's current state."""
         pts, nrm = [], []
         for row in cone:
             n2 = row.normal[:2]
@@ -389,26 +400,59 @@ class Quasistatic:
         Rb = self.geo.data.xmat[body].reshape(3, 3)
         yaw = math.atan2(float(Rb[1, 0]), float(Rb[0, 0]))
         return motion_cone(
-            np.array(pts), np.array(nrm), self.mu, self.ls, self.geo.data.xpos[body][:2], yaw
+            np.array(pts),
+            np.array(nrm),
+            self.mu,
+            self.ls if ls is None else ls,
+            self.geo.data.xpos[body][:2],
+            yaw,
         )
 
+    def _cones(self, cone: list[ConeRow]) -> list[tuple[np.ndarray, float]]:
+        """The motion cone's generators and radius under each limit surface of
+        `self.surfaces`, or under the nominal one alone where the cone has no interior:
+        one point contact's cone is a fan, and fans about different surfaces meet in a
+        ray at most, so its pushes are taken against the nominal surface."""
+        nominal = self.motion_cone(cone)
+        if len(self.surfaces) == 1 or len(nominal) < 3 or np.linalg.matrix_rank(nominal) < 3:
+            return [(nominal, self.ls.radius)]
+        return [(nominal, self.ls.radius)] + [
+            (self.motion_cone(cone, ls), ls.radius) for ls in self.surfaces[1:]
+        ]
+
     def admits(self, cone: list[ConeRow], C: np.ndarray) -> np.ndarray:
-        """(m,) bool: which object motions C (m, len(object_cols)) the motion cone admits."""
-        gens = self.motion_cone(cone)
-        r = self.ls.radius
-        return np.array([admits(gens, c[self.order], r, _MECH_TOL) for c in C], dtype=bool)
+        """(m,) bool: which object motions C (m, len(object_cols)) the motion cone admits
+        under every limit surface of `self.surfaces`."""
+        cones = self._cones(cone)
+        return np.array(
+            [all(admits(g, c[self.order], r, _MECH_TOL) for g, r in cones) for c in C],
+            dtype=bool,
+        )
 
     def nearest(self, cone: list[ConeRow], want: np.ndarray) -> np.ndarray | None:
-        """The object motion (over object_cols) the motion cone admits nearest `want`."""
+        """The object motion (over object_cols) the motion cone admits nearest `want`:
+        under every limit surface of `self.surfaces`, the nearest of the candidates each
+        one's cone gives."""
         # steered inside the cone, not onto its edge: a push asked on the edge leaves it
         # at the least error of execution (and turns the object where the cone ends)
-        gens = self.motion_cone(cone)
-        if len(gens):
-            mean = gens.mean(axis=0)
-            gens = (1.0 - _MECH_INSET) * gens + _MECH_INSET * mean
-        twist = nearest_admitted(gens, want[self.order], self.ls.radius)
-        if twist is None:
+        cones = self._cones(cone)
+        x = want[self.order]
+        best: tuple[float, np.ndarray] | None = None
+        for gens, r in cones:
+            if len(gens):
+                mean = gens.mean(axis=0)
+                gens = (1.0 - _MECH_INSET) * gens + _MECH_INSET * mean
+            twist = nearest_admitted(gens, x, r)
+            if twist is None:
+                continue
+            if len(cones) > 1 and not all(admits(g, twist, rr, _MECH_TOL) for g, rr in cones):
+                continue
+            d = twist - x
+            miss = float(d[0] ** 2 + d[1] ** 2 + (d[2] * self.ls.radius) ** 2)
+            if best is None or miss < best[0]:
+                best = (miss, twist)
+        if best is None:
             return None
         out = np.zeros_like(want)
-        out[self.order] = twist
+        out[self.order] = best[1]
         return out

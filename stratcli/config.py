@@ -186,6 +186,15 @@ class PlannerConfig(BaseModel):
         " `physics.contact_friction` the motion cone is taken at: a push the planner admits"
         " still sticks where the contacts' friction is lower than the task says",
     )
+    pressure_margin: float = Field(
+        0.2,
+        ge=0,
+        lt=1,
+        description="under `mechanics: quasistatic`, a push must also be in the motion cone"
+        " of limit surfaces whose radius is this fraction smaller and as much larger"
+        " (1 / (1 - k)): the support's pressure is not known exactly; 0: the uniform"
+        " pressure's alone",
+    )
     breaks: bool = Field(
         True,
         description="whether the planner may break a contact; false is an ablation: a task"

@@ -194,6 +194,10 @@ class Space(Protocol):
         """The robot's columns that leave the held contacts' robot bodies where they are."""
         ...
 
+    def rigid_partners(self, pair: int, among: tuple[int, ...]) -> tuple[int, ...]:
+        """`pair` and the sticking contacts of `among` on the same rigid robot body."""
+        ...
+
     def moved_by(self, pair: int, cols: np.ndarray) -> bool:
         """Whether the columns `cols` move the robot body of `pair`."""
         ...
@@ -221,6 +225,18 @@ class Space(Protocol):
         """The robot's point of `pair` put on the object where its cone admits `desired`."""
         ...
 
+    def place_contacts(
+        self,
+        rng: np.random.Generator,
+        q: np.ndarray,
+        pairs: tuple[int, ...],
+        desired: np.ndarray,
+        cols: np.ndarray | None = None,
+    ) -> Placed | None:
+        """Two contacts of one rigid robot body put on one face whose normal admits
+        `desired`."""
+        ...
+
     def push_alignment(self, q: np.ndarray, active: tuple[int, ...], desired: np.ndarray) -> float:
         """How well the contacts at q push the object along `desired` (> 0: admitted)."""
         ...
@@ -230,8 +246,8 @@ class Space(Protocol):
         ...
 
     # ------------------------------------------------------------ the moves
-    def make(self, state: State, pair: int) -> Segment:
-        """Close the gap of `pair`, the object held still."""
+    def make(self, state: State, pair: int | tuple[int, ...]) -> Segment:
+        """Close the gap of `pair` (or of each of several at once), the object held still."""
         ...
 
     def within(
@@ -248,8 +264,8 @@ class Space(Protocol):
         """Move within the current stratum toward `target`."""
         ...
 
-    def break_contact(self, state: State, pair: int) -> Segment:
-        """Open the gap of `pair`, the object held still."""
+    def break_contact(self, state: State, pair: int | tuple[int, ...]) -> Segment:
+        """Open the gap of `pair` (or of each of several at once), the object held still."""
         ...
 
     def press(self, path: list[Waypoint]) -> list[Waypoint]:

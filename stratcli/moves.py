@@ -58,14 +58,16 @@ class Moves:
         self.contact_tol = cfg.contact_tol
         self.offset = 0.5 * cfg.contact_tol
 
-    def make(self, state: State, pair: int) -> Segment:
-        """Close the gap of `pair` while holding the current contacts, object held still.
+    def make(self, state: State, pair: int | tuple[int, ...]) -> Segment:
+        """Close the gap of `pair` (or of each of several) while holding the current
+        contacts, object held still.
 
         A capped, recorded projection onto A + {pair}; the result is labelled by the
         set reached, so several contacts may be made at once.
         """
         cols = self.robot_cols
-        active = tuple(sorted(set(state.active) | {pair}))
+        pairs = (pair,) if isinstance(pair, int) else pair
+        active = tuple(sorted(set(state.active) | set(pairs)))
         pr = self.proj.project(
             state.q, active, state.anchors, cols, step_cap=self.cfg.step, max_iter=40, record=True
         )
@@ -104,12 +106,14 @@ class Moves:
             out.append(Waypoint(State(q, s.active, anchors, faces), move))
         return tuple(out), faces
 
-    def break_contact(self, state: State, pair: int) -> Segment:
-        """Open the gap of `pair` while holding the other contacts, object held still."""
+    def break_contact(self, state: State, pair: int | tuple[int, ...]) -> Segment:
+        """Open the gap of `pair` (or of each of several at once) while holding the other
+        contacts, object held still."""
         cfg = self.cfg
-        rest = tuple(i for i in state.active if i != pair)
-        anchors = tuple(a for a in state.anchors if a.pair != pair)
-        pin = state.anchor_of(pair)
+        pairs = (pair,) if isinstance(pair, int) else tuple(pair)
+        rest = tuple(i for i in state.active if i not in pairs)
+        anchors = tuple(a for a in state.anchors if a.pair not in pairs)
+        pins = [(p, a) for p in pairs if (a := state.anchor_of(p)) is not None]
         cols = self.robot_cols
         winv = 1.0 / self.weights[cols]
         q = state.q.copy()
@@ -119,25 +123,34 @@ class Moves:
         # block, table and obstacle; docs/experiments/2026-12-21-break-to-standoff.md)
         goal_gap = max(3.0 * self.contact_tol, cfg.standoff)
         wps: list[Waypoint] = []
-        opened = False  # the pair's gap has been above contact_tol on the way
+        opened = dict.fromkeys(pairs, False)  # the gap has been above contact_tol on the way
         faces = state.faces
         for _ in range(20):
-            g = self.geo.gradient(pair)[cols]
+            rising = [p for p in pairs if phi[p] < goal_gap] or list(pairs)
+            grads = [self.geo.gradient(p)[cols] for p in rising]
+            g = grads[0] if len(grads) == 1 else np.sum(grads, axis=0)
             rows = stack_rows(self.geo, rest, anchors, cols, self.offset)
             J = rows.J
-            lifting = pin is not None and phi[pair] <= self.contact_tol
-            if lifting and pin is not None:
+            lifting = [(p, a) for p, a in pins if phi[p] <= self.contact_tol]
+            if lifting:
                 # a sticking contact lets go by lifting off its point: while it is still
                 # in contact its recorded points must not slide apart
-                J = np.vstack([J, self._slip_rows(pair, pin, cols)])
+                slip = np.vstack([self._slip_rows(p, a, cols) for p, a in lifting])
+                if len(lifting) > 1:
+                    # two points of one rigid body on one face slip together: their rows
+                    # repeat each other, so only their span is kept
+                    _u, sv, vt = np.linalg.svd(slip, full_matrices=False)
+                    r = int(np.sum(sv > 1e-9 * max(1.0, float(sv[0]))))
+                    slip = sv[:r, None] * vt[:r]
+                J = np.vstack([J, slip])
             P = tangent_projector(J, winv)
             if P is None:
                 return Segment(tuple(wps), "licq")
-            d = P @ (winv * g)  # steepest ascent of phi_pair within the remaining stratum
-            rate = float(g @ d)
+            d = P @ (winv * g)  # steepest ascent of the gaps within the remaining stratum
+            rate = min(float(gp @ d) for gp in grads)
             if rate <= 1e-12:
                 return Segment(tuple(wps), "stuck")
-            need = max(goal_gap - phi[pair], 0.0) + 0.5 * self.contact_tol
+            need = max(max(goal_gap - phi[p], 0.0) for p in rising) + 0.5 * self.contact_tol
             d *= need / rate
             nrm = math.sqrt(float(d @ (d / winv)))
             # a sticking contact leaves its point in one longer step: in steps of `step` a
@@ -153,32 +166,34 @@ class Moves:
             q1, phi1, reason = self.proj.advance(q, phi, dq, set(rest))
             if reason:
                 return Segment(tuple(wps), reason)
+            release = pair if isinstance(pair, int) else pairs
             pr = self.proj.project(
-                q1, rest, anchors, cols, step_cap=cfg.step, max_iter=10, release=pair, phi0=phi1
+                q1, rest, anchors, cols, step_cap=cfg.step, max_iter=10, release=release, phi0=phi1
             )
             if not pr.converged:
                 return Segment(tuple(wps), "projection")
-            mids = self.refiner.refine(q, pr.q, phi, rest, anchors, cols, release=pair)
+            mids = self.refiner.refine(q, pr.q, phi, rest, anchors, cols, release=release)
             if mids is None:
                 return Segment(tuple(wps), "midpoint")
-            # each midpoint labelled by its own gap; a contact that touches again once it
+            # each midpoint labelled by its own gaps; a contact that touches again once it
             # has opened is no break (labelled apart, it fails strat check): end before it
             step_wps = []
             step_faces = faces
             for qm in mids:
-                gap = self.proj.evaluate(qm)[pair]
-                if opened and gap <= self.contact_tol:
+                gaps = self.proj.evaluate(qm)
+                held = {p for p in pairs if gaps[p] <= self.contact_tol}
+                if any(opened[p] for p in held) or any(
+                    p in held and self._pin_apart(a) for p, a in pins
+                ):
+                    # touching again, or still touching with its points already apart: no
+                    # label fits (a fingertip sunk below the surface, lifting along the
+                    # normal)
                     self.proj.evaluate(q)
                     return Segment(tuple(wps), "midpoint")
-                held = gap <= self.contact_tol
-                if held and pin is not None and self._pin_apart(pin):
-                    # still touching but its points already apart: no label fits (a
-                    # fingertip sunk below the surface, lifting along the normal)
-                    self.proj.evaluate(q)
-                    return Segment(tuple(wps), "midpoint")
-                opened = opened or not held
-                lab = tuple(sorted(set(rest) | ({pair} if held else set())))
-                anc = anchors + tuple(a for a in state.anchors if a.pair == pair and held)
+                for p in pairs:
+                    opened[p] = opened[p] or p not in held
+                lab = tuple(sorted(set(rest) | held))
+                anc = anchors + tuple(a for a in state.anchors if a.pair in held)
                 kept = self.faces.kept(step_faces, lab)
                 if kept is None:
                     self.proj.evaluate(q)
@@ -186,30 +201,35 @@ class Moves:
                 step_faces = kept
                 step_wps.append(Waypoint(State(qm, lab, anc, step_faces), "break"))
             phi_end = self.proj.evaluate(pr.q)
-            if phi_end[pair] <= self.contact_tol and (
-                opened or (pin is not None and self._pin_apart(pin))
+            pin_of = dict(pins)
+            if any(
+                phi_end[p] <= self.contact_tol
+                and (opened[p] or (p in pin_of and self._pin_apart(pin_of[p])))
+                for p in pairs
             ):
                 self.proj.evaluate(q)
                 return Segment(tuple(wps), "midpoint")
             act = set(pr.active)
-            if phi_end[pair] > self.contact_tol:
-                act.discard(pair)
-            else:
-                act.add(pair)
+            for p in pairs:
+                if phi_end[p] > self.contact_tol:
+                    act.discard(p)
+                else:
+                    act.add(p)
             kept = self.faces.kept(step_faces, tuple(sorted(act)))
             if kept is None:
                 self.proj.evaluate(q)
                 return Segment(tuple(wps), "face")
             faces = kept
-            opened = opened or pair not in act
+            for p in pairs:
+                opened[p] = opened[p] or p not in act
             wps.extend(step_wps)
             q = pr.q
             phi = phi_end
             anchors_now = tuple(a for a in pr.anchors if a.pair in act) + tuple(
-                a for a in state.anchors if a.pair == pair and pair in act
+                a for a in state.anchors if a.pair in pairs and a.pair in act
             )
             wps.append(Waypoint(State(q.copy(), tuple(sorted(act)), anchors_now, faces), "break"))
-            if pair not in act and phi[pair] >= goal_gap:
+            if all(p not in act and phi[p] >= goal_gap for p in pairs):
                 return Segment(tuple(wps), "broken")
         return Segment(tuple(wps), "stuck")
 

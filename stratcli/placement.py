@@ -48,6 +48,21 @@ class Reach:
         return int(np.argmin(np.einsum("kj,kj->k", d, d)))
 
 
+def on_surface(geo: Geometry, boxes: list[int], X: np.ndarray, offset: float) -> np.ndarray:
+    """(k,) bool: which world points X (k, 3) lie on the box geoms' surface, within two
+    contact offsets outside one and inside none."""
+    m = geo.model
+    near = np.zeros(len(X), dtype=bool)
+    inside = np.zeros(len(X), dtype=bool)
+    for g in boxes:
+        R = geo.data.geom_xmat[g].reshape(3, 3)
+        local = np.abs((X - geo.data.geom_xpos[g]) @ R)
+        size = m.geom_size[g]
+        inside |= np.all(local < size, axis=1)
+        near |= np.all(local <= size + 2.0 * offset + 1e-9, axis=1)
+    return near & ~inside
+
+
 class Placement:
     """Contact placement on the object's box geoms, by pin and settle.
 
@@ -237,6 +252,8 @@ class Placement:
         per_face: int = 4,
         reach: Reach | None = None,
         robot_point: np.ndarray | None = None,
+        partner: np.ndarray | None = None,
+        partner_out: list[np.ndarray] | None = None,
     ) -> np.ndarray | None:
         """A world point just outside a face of one of the object's box geoms, drawn among
         `per_face` points per face by how well the face's inward normal admits the
@@ -246,7 +263,10 @@ class Placement:
         [m] to a static box (a table, an obstacle) are less likely, as the robot body
         that touches there would meet it, and so are points the robot body's point
         `robot_point` (in its frame) is not seen to reach (`_reach_clouds`), in proportion to
-        how far out. None if no point pushes."""
+        how far out. With `partner` (a world vector: where a second point of the same
+        rigid robot body lies from the first), only points with a second one on the
+        object's surface at that distance along the face count, and the second is
+        appended to `partner_out`. None if no point pushes."""
         geo, m = self.geo, self.model
         c0 = geo.data.xpos[body]
         # the point velocity of a rigid body is affine in the point: four Jacobians give it
@@ -279,7 +299,18 @@ class Placement:
         keep = np.flatnonzero(w > 0.0)
         if not len(keep):
             return None
-        P, w = P[keep], w[keep]
+        P, w, N = P[keep], w[keep], N[keep]
+        second = None
+        if partner is not None:
+            # the partner's point: the vector laid along each face, this way or the other
+            along = partner[None, :] - (N @ partner)[:, None] * N
+            size = np.linalg.norm(along, axis=1)
+            along *= (float(np.sqrt(partner @ partner)) / np.maximum(size, 1e-12))[:, None]
+            fwd, back = P + along, P - along
+            on_fwd = on_surface(geo, boxes, fwd, self.offset)
+            on_back = on_surface(geo, boxes, back, self.offset)
+            second = np.where(on_fwd[:, None], fwd, back)
+            w = np.where((size > 1e-6) & (on_fwd | on_back), w, 0.0)
         if clearance > 0.0 and self.topo.static_boxes:
             gap = np.full(len(P), np.inf)
             for g in self.topo.static_boxes:
@@ -303,7 +334,10 @@ class Placement:
             w *= within
         if w.sum() <= 0:
             return None
-        return P[int(rng.choice(len(P), p=w / w.sum()))]
+        k = int(rng.choice(len(P), p=w / w.sum()))
+        if second is not None and partner_out is not None:
+            partner_out.append(second[k])
+        return P[k]
 
     def _pin_point(
         self,
@@ -344,9 +378,10 @@ class Placement:
         return None
 
     def _settle(
-        self, q: np.ndarray, pair: int, cols: np.ndarray, iters: int = 16
+        self, q: np.ndarray, pair: int | tuple[int, ...], cols: np.ndarray, iters: int = 16
     ) -> np.ndarray | None:
-        """Newton steps over the columns `cols` holding `pair` at the contact offset,
+        """Newton steps over the columns `cols` holding `pair` (or each of several) at the
+        contact offset,
         every apart pair closer than a margin at that margin and every other contact pair
         that has sunk in at the contact offset (least W-norm, capped). None when it is
         still far off after a few steps."""
@@ -356,13 +391,14 @@ class Placement:
         apart = self.proj.apart & self.robot_pair
         contact = ~self.proj.apart & self.robot_pair
         first = 0.0  # the worst residual at the first evaluation
+        held = (pair,) if isinstance(pair, int) else pair
         for it in range(iters):
             phi = self.proj.evaluate(q)
             close = np.flatnonzero(apart & (phi < margin)).tolist()
             deep = np.flatnonzero(contact & (phi < 0.0)).tolist()  # other contacts sunk in
-            deep = [j for j in deep if j != pair]
+            deep = [j for j in deep if j not in held]
             close += deep
-            h = [phi[pair] - self.offset] + [
+            h = [phi[p] - self.offset for p in held] + [
                 phi[j] - (self.offset if j in deep else margin) for j in close
             ]
             worst = max(abs(v) for v in h)
@@ -377,7 +413,7 @@ class Placement:
                 return None
             if it >= 8 and worst > 5.0 * self.contact_tol:
                 return None
-            J = np.array([self.geo.gradient(i)[cols] for i in [pair, *close]])
+            J = np.array([self.geo.gradient(i)[cols] for i in [*held, *close]])
             JW = J * winv
             try:
                 y = solve_psd(JW @ J.T, h)

@@ -235,13 +235,15 @@ class Projector:
             m[list(active)] = True
         return m
 
-    def join(self, phi: np.ndarray, active: set[int], release: int = -1) -> None:
+    def join(self, phi: np.ndarray, active: set[int], release: int | tuple[int, ...] = -1) -> None:
         """Add every contact pair whose gap has closed to the active set (relabel).
 
-        `release` is a pair being broken: it stays out while its gap is still opening.
+        `release` is a pair being broken (or several): it stays out while its gap is
+        still opening.
         """
         closed = np.flatnonzero(self.contact & (phi <= self.contact_tol))
-        active.update(c for c in closed.tolist() if c != release)
+        out = (release,) if isinstance(release, int) else release
+        active.update(c for c in closed.tolist() if c not in out)
 
     def record_anchors(self, active: set[int], anchors: tuple[Anchor, ...]) -> tuple[Anchor, ...]:
         """Anchors for sticking pairs in the active set that have none yet.
@@ -273,7 +275,7 @@ class Projector:
         tol: float = 1e-7,
         record: bool = False,
         phi0: np.ndarray | None = None,
-        release: int = -1,
+        release: int | tuple[int, ...] = -1,
         pin_gap: bool = True,
         through: bool = False,
         winv: np.ndarray | None = None,

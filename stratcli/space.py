@@ -30,6 +30,7 @@ from stratcli.moves import Moves
 from stratcli.placement import Placement
 from stratcli.press import Press
 from stratcli.projection import Projection, Projector
+from stratcli.rigid import RigidContacts
 from stratcli.rollout import Rollout
 from stratcli.scale import SceneScale
 from stratcli.scene import Scene
@@ -127,6 +128,9 @@ class StratifiedSpace:
         self.place_contact = self.placement.place_contact
         self.free_cols = self.placement.free_cols
         self.moved_by = self.placement.moved_by
+        self.rigid = RigidContacts(self.placement)
+        self.rigid_partners = self.rigid.partners
+        self.place_contacts = self.rigid.place
         self.can_pin = self.placement.can_pin
         self.chain_cols = self.placement.chain_cols
         self.perturb = self.placement.perturb

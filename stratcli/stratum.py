@@ -57,6 +57,8 @@ def stack_rows(
         else:
             h[r : r + 3], J[r : r + 3] = pin_rows(geo, a, cols)
             r += 3
+    if len(pinned) > 1:
+        h, J = _rigid_pins(geo, active, pinned, h, J, cols)
     if pinned:
         # a pin row that no free coordinate can change (the normal to a planar task's
         # plane) is constant: dropping it keeps J_A full rank
@@ -64,6 +66,61 @@ def stack_rows(
         if not keep.all():
             h, J = h[keep], J[keep]
     return Rows(h, J)
+
+
+def _rigid_pins(
+    geo: Geometry,
+    active: tuple[int, ...],
+    pinned: dict[int, Anchor],
+    h: np.ndarray,
+    J: np.ndarray,
+    cols: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The rows with each pin's rows along the lines to earlier pins dropped where no
+    column changes the length of that line on either body: two pins between the same two
+    rigid bodies (an open gripper's fingertips on one face) fix that length already, so
+    its row repeats the others and would break LICQ."""
+    starts: dict[int, int] = {}
+    r = 0
+    for i in active:
+        starts[i] = r
+        r += 3 if i in pinned else 1
+    keep_h: list[np.ndarray] = []
+    keep_J: list[np.ndarray] = []
+    # (object body, robot point, object point, their Jacobians) of the pins so far
+    seen: list[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+    for i in active:
+        r = starts[i]
+        if i not in pinned:
+            keep_h.append(h[r : r + 1])
+            keep_J.append(J[r : r + 1])
+            continue
+        a = pinned[i]
+        b1, b2 = int(geo.body1[i]), int(geo.body2[i])
+        w1, w2 = geo.to_world(b1, a.local1), geo.to_world(b2, a.local2)
+        J1 = geo.point_jacobian(b1, w1)[:, cols]
+        J2 = geo.point_jacobian(b2, w2)[:, cols]
+        lines = []
+        for body, v1, v2, K1, K2 in seen:
+            d1, d2 = w1 - v1, w2 - v2
+            l1, l2 = float(np.sqrt(d1 @ d1)), float(np.sqrt(d2 @ d2))
+            if body != b2 or min(l1, l2) < 1e-6:
+                continue
+            # each side's line keeps its length: the robot's points and the object's
+            scale = 1e-9 * max(1.0, float(np.abs(J1).max()), float(np.abs(J2).max()))
+            if (
+                np.abs((d1 / l1) @ (J1 - K1)).max() < scale
+                and np.abs((d2 / l2) @ (J2 - K2)).max() < scale
+            ):
+                lines.append(d2 / l2)
+        seen.append((b2, w1, w2, J1, J2))
+        E = np.eye(3)
+        if lines:
+            u, sv, _ = np.linalg.svd(np.array(lines).T)
+            E = u[:, int(np.sum(sv > 1e-6)) :].T  # the directions no earlier pin fixes
+        keep_h.append(E @ h[r : r + 3])
+        keep_J.append(E @ J[r : r + 3])
+    return np.concatenate(keep_h), np.vstack(keep_J)
 
 
 def pin_rows(geo: Geometry, anchor: Anchor, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -53,15 +53,21 @@ class Touch:
         surface that must stay apart), the next of `pairs` that can; the last segment
         tried. A wedged break tried again and again holds the search at one pose
         (docs/experiments/2026-12-18-regrasp-lets-go-another.md)."""
-        seg = self.space.break_contact(state, first)
+        seg = self.space.break_contact(state, self._with_partners(first, state.active))
         self._record("break", seg)
         for j in pairs:
             if seg.waypoints:
                 break
             if j != first:
-                seg = self.space.break_contact(state, j)
+                seg = self.space.break_contact(state, self._with_partners(j, state.active))
                 self._record("break", seg)
         return seg
+
+    def _with_partners(self, p: int, among: tuple[int, ...]) -> int | tuple[int, ...]:
+        """p, or p with the sticking contacts of `among` on its rigid robot body
+        (`Space.rigid_partners`): those are made and broken together."""
+        together = self.space.rigid_partners(p, among)
+        return together if len(together) > 1 else p
 
     def _to_let_go(self, state: State, desired: np.ndarray) -> int:
         """The contact to break for a regrasp: the one whose loss leaves the held contacts
@@ -96,7 +102,7 @@ class Touch:
         p = min(missing, key=lambda k: phi[k])
         if phi[p] >= self.cfg.reach:
             return -1
-        seg = s.make(node, p)
+        seg = s.make(node, self._with_partners(p, tuple(missing)))
         self._record("make", seg)
         return self._add_segment(i, seg) if seg.waypoints else -1
 
@@ -202,6 +208,17 @@ class Touch:
             if len(pick) == 1 and s.can_place(pick[0]):
                 # a surface point whose normal admits the motion, the robot's point on it
                 pr = s.place_contact(rng, q, pick[0], desired, cols)
+                if pr is not None and not set(active) <= set(pr.active):
+                    pr = None
+            elif (
+                len(pick) > 1
+                and s.can_place(pick[0])
+                and len(s.rigid_partners(pick[0], tuple(pick))) == len(pick)
+            ):
+                # contacts of one rigid body, both on a face whose normal admits the
+                # motion: projected there from a pose near the node, the pair landed on
+                # whichever faces were nearest (an edge, a squeeze across the bar)
+                pr = s.place_contacts(rng, q, tuple(pick), desired, cols)
                 if pr is not None and not set(active) <= set(pr.active):
                     pr = None
             else:

@@ -86,6 +86,10 @@ class Geodesic:
         self.weights = metric.weights
         self.contact_tol = cfg.contact_tol
         self.offset = 0.5 * cfg.contact_tol
+        # a plan meant to execute (quasistatic) passes the object with room for the error
+        # of execution: at half the standoff, not at slide_gap, where a replay's object a
+        # few millimetres off the plan is struck by the robot on its way to the next grasp
+        self.clearance = 0.5 * cfg.standoff if cfg.mechanics == "quasistatic" else 0.0
 
     def within(
         self,
@@ -404,7 +408,13 @@ class Geodesic:
         if active:
             must = must.copy()
             must[list(active)] = False
-        near = np.flatnonzero(must & (phi < 5.0 * self.contact_tol))
+        gap = np.full(len(phi), self.cfg.slide_gap)
+        reach = np.full(len(phi), 5.0 * self.contact_tol)
+        if avoid is not None and self.clearance > self.cfg.slide_gap:
+            wide = avoid & ~self.proj.apart  # the object's contact pairs kept clear
+            gap[wide] = self.clearance
+            reach[wide] = np.maximum(reach[wide], 2.0 * self.clearance)
+        near = np.flatnonzero(must & (phi < reach))
         if len(near) == 0:
             return d
         grads = {j: self.geo.gradient(j)[cols] for j in near.tolist()}
@@ -417,9 +427,7 @@ class Geodesic:
             added = [
                 j
                 for j, g in grads.items()
-                if j not in held
-                and float(g @ d) < 0.0
-                and phi[j] + scale * float(g @ d) < self.cfg.slide_gap
+                if j not in held and float(g @ d) < 0.0 and phi[j] + scale * float(g @ d) < gap[j]
             ]
             if not added:
                 break
@@ -500,7 +508,7 @@ class Refiner:
         cols: np.ndarray,
         *,
         winv: np.ndarray | None = None,
-        release: int = -1,
+        release: int | tuple[int, ...] = -1,
         depth: int = 2,
     ) -> list[np.ndarray] | None:
         """Configurations to put between q0 and q1 (both on the stratum of `active`) so

@@ -221,6 +221,19 @@ class FakeSpace:
     def free_cols(self, held: tuple[int, ...] | list[int]) -> np.ndarray:
         return self.robot_cols[:0] if 0 in held else self.robot_cols
 
+    def rigid_partners(self, pair: int, among: tuple[int, ...]) -> tuple[int, ...]:
+        return (pair,)
+
+    def place_contacts(
+        self,
+        rng: np.random.Generator,
+        q: np.ndarray,
+        pairs: tuple[int, ...],
+        desired: np.ndarray,
+        cols: np.ndarray | None = None,
+    ) -> None:
+        return None
+
     def moved_by(self, pair: int, cols: np.ndarray) -> bool:
         return bool(np.isin(cols, self.robot_cols).any())
 
@@ -258,12 +271,12 @@ class FakeSpace:
         return out
 
     # ------------------------------------------------------------ the moves
-    def make(self, state: State, pair: int) -> Segment:
+    def make(self, state: State, pair: int | tuple[int, ...]) -> Segment:
         self.calls.append("make")
         end = self._touching(state.q)
         return Segment(self._line(state.q, end, "make", last=(0,)), "contact")
 
-    def break_contact(self, state: State, pair: int) -> Segment:
+    def break_contact(self, state: State, pair: int | tuple[int, ...]) -> Segment:
         self.calls.append("break")
         q = state.q.copy()
         q[0:2] -= (self.cfg.standoff - self.phi(q)) * self.inward(q)

@@ -87,9 +87,10 @@ def test_the_limit_surface_of_a_uniform_grid() -> None:
     assert math.isfinite(ls.radius)
 
 
-def _two_finger_cones(tmp_path: Path, margin: float):  # noqa: ANN202 - a test helper
+def _two_finger_cones(tmp_path: Path, margin: float, pressure: float = 0.2):  # noqa: ANN202 - a test helper
     """The two-finger task's cone test with both fingers on the block's -y face (x = +-30
-    mm, 0.5 mm off it), planned at `margin` of its contact friction 1.0."""
+    mm, 0.5 mm off it), planned at `margin` of its contact friction 1.0 and at
+    `pressure` margin on its limit surface's radius."""
     import yaml
 
     from stratcli.scene import load_scene
@@ -98,6 +99,7 @@ def _two_finger_cones(tmp_path: Path, margin: float):  # noqa: ANN202 - a test h
     src = TASKS / "ablation"
     task = yaml.safe_load((src / "two_finger_push.yaml").read_text())
     task["planner"]["friction_margin"] = margin
+    task["planner"]["pressure_margin"] = pressure
     task["model"]["mjcf"] = str(src / task["model"]["mjcf"])
     (tmp_path / "t.yaml").write_text(yaml.safe_dump(task))
     space = StratifiedSpace(load_scene(tmp_path / "t.yaml"))
@@ -130,3 +132,16 @@ def test_a_push_steers_inside_the_motion_cone_not_onto_its_edge(tmp_path: Path) 
     angle = math.degrees(math.atan2(abs(twist[0]), twist[1]))
     assert 0.0 < angle < math.degrees(math.atan(0.4)) - 1.0
     assert bool(cones.mech.admits(cone, twist[None, :])[0])
+
+
+@pytest.mark.parametrize(("pressure", "admitted"), [(0.0, True), (0.2, False)])
+def test_pressure_margin_refuses_a_turn_only_the_uniform_pressure_allows(
+    tmp_path: Path, pressure: float, admitted: bool
+) -> None:
+    """Two fingers pushing a face straight on while turning the block 20 rad per metre
+    pushed: the uniform pressure's limit surface admits it, one of a 25 % larger radius
+    (more moment per turn, the pressure spread further out) does not; the push without the
+    turn is admitted under either."""
+    cones, cone = _two_finger_cones(tmp_path, 0.4, pressure)
+    assert bool(cones.mech.admits(cone, np.array([[0.0, 1.0, 20.0]]))[0]) is admitted
+    assert bool(cones.mech.admits(cone, np.array([[0.0, 1.0, 0.0]]))[0])

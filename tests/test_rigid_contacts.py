@@ -1,0 +1,118 @@
+"""Two sticking contacts of one rigid robot body (tasks/ablation/fork_push.yaml: a planar
+fork whose two tines, 4 cm apart, push a 10 x 5 cm block): their pins' rows stay full rank,
+the two are made, placed and broken together, and an approach keeps clear of the block."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stratcli.scene import load_scene
+from stratcli.space import StratifiedSpace
+from stratcli.stratum import licq_rank, stack_rows
+from stratcli.tree import State
+
+TASKS = Path(__file__).resolve().parent.parent / "tasks" / "ablation"
+
+
+@pytest.fixture(scope="module")
+def fork() -> StratifiedSpace:
+    return StratifiedSpace(load_scene(TASKS / "fork_push.yaml"))
+
+
+def pose(space: StratifiedSpace, **qpos: float) -> np.ndarray:
+    q = space.start_q.copy()
+    m = space.model
+    for name, value in qpos.items():
+        q[m.joint(name).qposadr[0]] = value
+    return q
+
+
+def on_face(space: StratifiedSpace, gap: float) -> np.ndarray:
+    """The fork turned a quarter so that its tines (at x = -/+2 cm) sit `gap` [m] below
+    the block's -y face, the block at the origin."""
+    return pose(space, fork_x=0.0, fork_y=-0.025 - 0.01 - gap, fork_yaw=math.pi / 2)
+
+
+def pinned(space: StratifiedSpace) -> State:
+    q = on_face(space, 0.5 * space.contact_tol)
+    space.proj.evaluate(q)
+    active = (0, 1)
+    return State(q, active, space.proj.record_anchors(set(active), ()))
+
+
+def test_the_tines_are_rigid_partners_and_independent_fingers_are_not(
+    fork: StratifiedSpace,
+) -> None:
+    assert fork.rigid_partners(0, (0, 1)) == (0, 1)
+    fingers = StratifiedSpace(load_scene(TASKS / "two_finger_push.yaml"))
+    assert fingers.rigid_partners(0, (0, 1)) == (0,)
+
+
+def test_two_pins_on_one_rigid_body_drop_the_row_along_their_line(fork: StratifiedSpace) -> None:
+    """Each pin holds 3 rows, but the tines' distance equals the block points' distance
+    by rigidity: 5 independent rows, not 6 (LICQ would refuse 6)."""
+    st = pinned(fork)
+    geo = fork.proj.geo
+    cols = np.arange(fork.model.nv)
+    fork.proj.evaluate(st.q)
+    rows = stack_rows(geo, st.active, st.anchors, cols, fork.offset)
+    assert rows.J.shape[0] == 5 - 2  # less the two constant height rows of a planar task
+    assert licq_rank(rows.J) == rows.J.shape[0]
+    # the rows' Jacobian against finite differences of their residuals
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        dq = rng.normal(size=fork.model.nv) * 1e-6
+        q1 = geo.integrate(st.q, dq)
+        fork.proj.evaluate(q1)
+        h1 = stack_rows(geo, st.active, st.anchors, cols, fork.offset).h
+        np.testing.assert_allclose(h1 - rows.h, rows.J @ dq, atol=1e-10)
+
+
+def test_both_tines_are_made_together_and_let_go_together(fork: StratifiedSpace) -> None:
+    q = on_face(fork, fork.cfg.standoff)
+    made = fork.make(fork.state_at(q), (0, 1))
+    assert made.end == "contact" and made.last is not None
+    assert made.last.active == (0, 1) and len(made.last.anchors) == 2
+    broken = fork.break_contact(made.last, (0, 1))
+    assert broken.end == "broken" and broken.last is not None
+    assert broken.last.active == ()
+    gaps = fork.gaps(broken.last.q)
+    assert min(gaps[0], gaps[1]) >= fork.cfg.standoff - 1e-9
+
+
+def test_a_placement_puts_both_tines_on_one_face_that_pushes(fork: StratifiedSpace) -> None:
+    rng = np.random.default_rng(1)
+    desired = np.zeros(fork.model.nv)
+    desired[fork.object_cols[1]] = 0.05  # the block along +y: its -y face pushes that way
+    placed = [fork.place_contacts(rng, fork.start_q, (0, 1), desired) for _ in range(20)]
+    ok = [p for p in placed if p is not None]
+    assert ok, "no placement of the two tines in 20 draws"
+    geo = fork.proj.geo
+    for p in ok:
+        assert {0, 1} <= set(p.active)
+        fork.proj.evaluate(p.q)
+        n0, n1 = geo.witness(0)[2], geo.witness(1)[2]
+        assert float(n0 @ n1) > 0.99  # one face
+        assert fork.push_alignment(p.q, (0, 1), desired) > 0.0
+
+
+def test_an_approach_under_quasistatic_mechanics_keeps_half_the_standoff_from_the_block(
+    fork: StratifiedSpace,
+) -> None:
+    """The fork passes along the block's -y face from one end to the other, 1.5 cm below
+    it, toward a pose 5 mm below it: it slides along at half the standoff (1 cm), not at
+    slide_gap (5 mm), leaving room for the error of execution."""
+    start = pose(fork, fork_x=-0.08, fork_y=-0.025 - 0.01 - 0.015, fork_yaw=math.pi / 2)
+    target = pose(fork, fork_x=0.08, fork_y=-0.025 - 0.01 - 0.005, fork_yaw=math.pi / 2)
+    seg = fork.within(
+        fork.state_at(start), target, max_steps=60, object_free=False, avoid=fork.support
+    )
+    assert seg.waypoints
+    gaps = [min(fork.gaps(w.state.q)[:2]) for w in seg.waypoints]
+    assert min(gaps) >= 0.5 * fork.cfg.standoff - fork.contact_tol
+    # and the gap was at stake: the target itself is nearer
+    assert min(fork.gaps(target)[:2]) < 0.5 * fork.cfg.standoff
