@@ -55,12 +55,13 @@ class RigidContacts:
         desired: np.ndarray,
         cols: np.ndarray | None = None,
     ) -> Projection | None:
-        """Put two contacts of one rigid robot body (`rigid_partners`) on one face.
+        """Put two contacts of one rigid robot body (`partners`) on one face.
 
         The first pair's robot point goes on a surface point drawn as `place_contact`
         draws it, the second's on the same face at the distance the body holds between
         them, along the face in the direction they lie now; both pinned by one inverse
-        kinematics, then projected onto both contacts. None where any step fails.
+        kinematics, settled together, then projected onto both contacts. None where any
+        step fails.
         """
         cols = self.pl.robot_cols if cols is None else cols
         if len(pairs) != 2:
