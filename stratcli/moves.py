@@ -125,6 +125,7 @@ class Moves:
         wps: list[Waypoint] = []
         opened = dict.fromkeys(pairs, False)  # the gap has been above contact_tol on the way
         faces = state.faces
+        release = pair if isinstance(pair, int) else pairs
         for _ in range(20):
             rising = [p for p in pairs if phi[p] < goal_gap] or list(pairs)
             grads = [self.geo.gradient(p)[cols] for p in rising]
@@ -166,7 +167,6 @@ class Moves:
             q1, phi1, reason = self.proj.advance(q, phi, dq, set(rest))
             if reason:
                 return Segment(tuple(wps), reason)
-            release = pair if isinstance(pair, int) else pairs
             pr = self.proj.project(
                 q1, rest, anchors, cols, step_cap=cfg.step, max_iter=10, release=release, phi0=phi1
             )

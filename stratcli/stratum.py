@@ -48,6 +48,7 @@ def stack_rows(
     h = np.empty(k)
     J = np.empty((k, len(cols)))
     r = 0
+    parts: dict[int, _PinParts] = {}  # each pin's points and Jacobians, for _rigid_pins
     for i in active:
         a = pinned.get(i)
         if a is None:
@@ -55,10 +56,11 @@ def stack_rows(
             h[r] = geo.phi[i] - offset
             r += 1
         else:
-            h[r : r + 3], J[r : r + 3] = pin_rows(geo, a, cols)
+            parts[i] = w1, w2, J1, J2 = _pin_parts(geo, a, cols)
+            h[r : r + 3], J[r : r + 3] = w1 - w2, J1 - J2
             r += 3
-    if len(pinned) > 1:
-        h, J = _rigid_pins(geo, active, pinned, h, J, cols)
+    if len(parts) > 1:
+        h, J = _rigid_pins(geo, active, parts, h, J)
     if pinned:
         # a pin row that no free coordinate can change (the normal to a planar task's
         # plane) is constant: dropping it keeps J_A full rank
@@ -68,13 +70,24 @@ def stack_rows(
     return Rows(h, J)
 
 
+_PinParts = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def _pin_parts(geo: Geometry, anchor: Anchor, cols: np.ndarray) -> _PinParts:
+    """A sticking anchor's recorded points in the world, body1's and body2's, and their
+    point Jacobians over `cols` (3, len(cols)) each."""
+    b1, b2 = int(geo.body1[anchor.pair]), int(geo.body2[anchor.pair])
+    w1 = geo.to_world(b1, anchor.local1)
+    w2 = geo.to_world(b2, anchor.local2)
+    return w1, w2, geo.point_jacobian(b1, w1)[:, cols], geo.point_jacobian(b2, w2)[:, cols]
+
+
 def _rigid_pins(
     geo: Geometry,
     active: tuple[int, ...],
-    pinned: dict[int, Anchor],
+    parts: dict[int, _PinParts],
     h: np.ndarray,
     J: np.ndarray,
-    cols: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The rows with each pin's rows along the lines to earlier pins dropped where no
     column changes the length of that line on either body: two pins between the same two
@@ -84,22 +97,19 @@ def _rigid_pins(
     r = 0
     for i in active:
         starts[i] = r
-        r += 3 if i in pinned else 1
+        r += 3 if i in parts else 1
     keep_h: list[np.ndarray] = []
     keep_J: list[np.ndarray] = []
     # (object body, robot point, object point, their Jacobians) of the pins so far
     seen: list[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
     for i in active:
         r = starts[i]
-        if i not in pinned:
+        if i not in parts:
             keep_h.append(h[r : r + 1])
             keep_J.append(J[r : r + 1])
             continue
-        a = pinned[i]
-        b1, b2 = int(geo.body1[i]), int(geo.body2[i])
-        w1, w2 = geo.to_world(b1, a.local1), geo.to_world(b2, a.local2)
-        J1 = geo.point_jacobian(b1, w1)[:, cols]
-        J2 = geo.point_jacobian(b2, w2)[:, cols]
+        w1, w2, J1, J2 = parts[i]
+        b2 = int(geo.body2[i])
         lines = []
         for body, v1, v2, K1, K2 in seen:
             d1, d2 = w1 - v1, w2 - v2
@@ -127,11 +137,8 @@ def pin_rows(geo: Geometry, anchor: Anchor, cols: np.ndarray) -> tuple[np.ndarra
     """A sticking anchor's three rows at the geometry's current state: its recorded
     points' separation in the world, body1's minus body2's (3,), and its Jacobian over
     `cols` (3, len(cols))."""
-    b1, b2 = int(geo.body1[anchor.pair]), int(geo.body2[anchor.pair])
-    w1 = geo.to_world(b1, anchor.local1)
-    w2 = geo.to_world(b2, anchor.local2)
-    J = geo.point_jacobian(b1, w1) - geo.point_jacobian(b2, w2)
-    return w1 - w2, J[:, cols]
+    w1, w2, J1, J2 = _pin_parts(geo, anchor, cols)
+    return w1 - w2, J1 - J2
 
 
 def anchor_gap(geo: Geometry, anchor: Anchor) -> float:
