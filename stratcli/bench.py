@@ -176,6 +176,7 @@ def _replays(plan_path: Path, *, perturb: bool) -> dict[str, object]:
         "sim_max_deviation": nominal.max_deviation,
         "sim_first_off_waypoint": nominal.first_off_waypoint,
         "sim_unstable_at": nominal.unstable_at,
+        "sim_turn_growth": nominal.turn_growth,
     }
     for name, (support, contact) in PERTURBED.items() if perturb else ():
         replay = simulate_file(plan_path, support_scale=support, contact_scale=contact)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated
 
@@ -221,6 +222,12 @@ def simulate(
             "first off the plan",
             "never" if first is None else f"waypoint {first} (>1 cm or >5 deg)",
         )
+        if replay.turn_growth is not None:
+            table.add_row(
+                "one-point pushes",
+                f"can grow an error in the object's turn {math.exp(replay.turn_growth):.3g}"
+                f" times (G = {replay.turn_growth:.2f}; a second contact pins the turn)",
+            )
         ph = replay.physics
         table.add_row(
             "physics",

@@ -19,6 +19,7 @@ from stratcli.dynamics import Dynamics, PairGeoms
 from stratcli.errors import PlanError, StratError
 from stratcli.plan import PairRecord, Plan, load_plan, plan_model_path
 from stratcli.task import Physics, load_task
+from stratcli.turn_growth import turn_growth
 
 __all__ = ["Replay", "Traced", "physics_of", "simulate_plan", "simulate_file", "trace_file"]
 
@@ -49,6 +50,9 @@ class Replay:
             the replay stops and does not execute; None when it ran to the end.
         servoed: How many robot joints tracked the path through the model's position
             servos (`physics.drive: servo`); the others were set from the path.
+        turn_growth: For an object on a table, G of `stratcli.turn_growth`: open loop,
+            the plan's one-point pushes can grow an error in the object's turn e^G
+            times; None for an object on a pivot.
     """
 
     executes: bool
@@ -67,6 +71,7 @@ class Replay:
     final_quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
     unstable_at: int | None = None
     servoed: int = 0
+    turn_growth: float | None = None
 
     def to_dict(self) -> dict[str, object]:
         """A JSON-ready mapping of every field."""
@@ -87,6 +92,7 @@ class Replay:
             "final_quat": list(self.final_quat),
             "unstable_at": self.unstable_at,
             "servoed": self.servoed,
+            "turn_growth": self.turn_growth,
         }
 
 
@@ -292,7 +298,16 @@ class _Replay:
             final_quat=(float(quat[0]), float(quat[1]), float(quat[2]), float(quat[3])),
             unstable_at=unstable,
             servoed=len(dyn.servos),
+            turn_growth=self._turn_growth(),
         )
+
+    def _turn_growth(self) -> float | None:
+        """G of the plan's one-point pushes (`stratcli.turn_growth`), for a table's object."""
+        if self.support != "table":
+            return None
+        m0 = self.dyn.m0
+        pairs = {r.name: self._pair_geoms(m0, r) for r in self.plan.pairs if r.contact}
+        return turn_growth(self.plan, self.dyn, pairs)
 
     def _goal(self, last: np.ndarray) -> tuple[np.ndarray, np.ndarray, float | None, float | None]:
         """The object's goal pose (the last waypoint with the goal's targets set) and the
