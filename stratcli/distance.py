@@ -355,6 +355,11 @@ class Geometry:
         """The gaps of the geom pairs `gps` alone at `qpos` (capped at their cut-offs, so
         lower bounds beyond them) [m], on a data of their own: the main state, its results
         and its caches are left as they are, and `evaluations` does not count these."""
+        return np.array(self.geom_gaps_list(qpos, gps.tolist()))
+
+    def geom_gaps_list(self, qpos: np.ndarray, gps: list[int]) -> list[float]:
+        """`geom_gaps_at` on a list of geom pairs, as a list (a sweep's few geom pairs
+        cost less in plain floats than in arrays)."""
         if self._sweep_data is None:
             self._sweep_data = mujoco.MjData(self.model)
         m, d = self.model, self._sweep_data
@@ -363,7 +368,7 @@ class Geometry:
         self.sweep_queries += 1
         g1, g2, cut = self._g1_list, self._g2_list, self._cut_list
         dist = mujoco.mj_geomDistance
-        return np.array([dist(m, d, g1[k], g2[k], cut[k], None) for k in gps.tolist()])
+        return [dist(m, d, g1[k], g2[k], cut[k], None) for k in gps]
 
     # --------------------------------------------------------------- geometry
     def argmin(self, i: int) -> int:

@@ -88,6 +88,9 @@ class Projector:
         # each coordinate [m], set by the space; a piece of a move dq changes a pair's
         # gap at most |dq| @ levers.T (`crossings`)
         self.levers: np.ndarray | None = None
+        # (ngeom pairs, nv): the same bound geom pair by geom pair, tighter where a pair's
+        # bodies hold several geoms (an arm's links)
+        self.geom_levers: np.ndarray | None = None
 
     def with_offset(self, offset: float) -> Projector:
         """A projector like this one (the same geometry, limits, weights and levers) that
@@ -212,6 +215,7 @@ class Projector:
         return crossings(
             self.geo,
             self.levers,
+            self.geom_levers,
             self.contact_tol,
             self.apart if apart is None else apart,
             q0,
@@ -422,6 +426,7 @@ class Projector:
 def crossings(
     geo: Geometry,
     levers: np.ndarray | None,
+    geom_levers: np.ndarray | None,
     contact_tol: float,
     apart: np.ndarray,
     q0: np.ndarray,
@@ -430,8 +435,9 @@ def crossings(
     phi1: np.ndarray,
     held: np.ndarray,
 ) -> np.ndarray:
-    """`Projector.crossings` on a geometry and a lever bound (None: the midpoint alone);
-    `apart` marks the pairs that must stay apart."""
+    """`Projector.crossings` on a geometry and a lever bound (None: the midpoint alone),
+    tightened geom pair by geom pair by `geom_levers` where given; `apart` marks the pairs
+    that must stay apart."""
     floor = np.where(apart, 0.0, -0.6 * contact_tol)
     floor[held & ~apart] = _HELD_FLOOR * contact_tol
     clear = (phi0 > floor) & (phi1 > floor)
@@ -451,27 +457,34 @@ def crossings(
         # its per-geom-pair gaps there are known; at q0 the pair's gap bounds them all
         gps, owner = geo.geom_pair_of(doubt)
         pair = doubt[owner]
-        pa, pb, r, f = phi0[pair], geo.phi_gp[gps], rate[pair], floor[pair]
+        r = rate[pair] if geom_levers is None else geom_levers[gps] @ np.abs(dq)
+        pa, pb, f = phi0[pair], geo.phi_gp[gps], floor[pair]
         keep = 0.5 * (pa + pb - r) <= f
         gps, pair, pa, pb, r, f = gps[keep], pair[keep], pa[keep], pb[keep], r[keep], f[keep]
-        # a piece carries only the geom pairs still in doubt on it
-        stack = [(0.0, 1.0, np.arange(len(gps)), pa, pb, 0)]
+        # a piece carries only the geom pairs still in doubt on it; plain floats and
+        # lists: a piece holds a few geom pairs, where numpy's per-call cost dominates
+        gl, pl, rl, fl = gps.tolist(), pair.tolist(), r.tolist(), f.tolist()
+        stack = [(0.0, 1.0, list(range(len(gl))), pa.tolist(), pb.tolist(), 0)]
         while stack:
             a, b, idx, ga, gb, depth = stack.pop()
-            need = 0.5 * (ga + gb - r[idx] * (b - a)) <= f[idx]
-            if not need.any():
+            w = b - a
+            need = [j for j, k in enumerate(idx) if 0.5 * (ga[j] + gb[j] - rl[k] * w) <= fl[k]]
+            if not need:
                 continue
-            idx, ga, gb = idx[need], ga[need], gb[need]
+            if len(need) < len(idx):
+                idx = [idx[j] for j in need]
+                ga = [ga[j] for j in need]
+                gb = [gb[j] for j in need]
             if depth == _SWEEP_DEPTH:
                 out = none.copy()
-                out[pair[idx]] = True
+                out[[pl[k] for k in idx]] = True
                 return out
             mid = 0.5 * (a + b)
-            gm = geo.geom_gaps_at(geo.integrate(q0, mid * dq), gps[idx])
-            bad = gm <= f[idx]
-            if bad.any():
+            gm = geo.geom_gaps_list(geo.integrate(q0, mid * dq), [gl[k] for k in idx])
+            bad = [pl[k] for g, k in zip(gm, idx, strict=True) if g <= fl[k]]
+            if bad:
                 out = none.copy()
-                out[pair[idx[bad]]] = True
+                out[bad] = True
                 return out
             stack.append((mid, b, idx, gm, gb, depth + 1))
             stack.append((a, mid, idx, ga, gm, depth + 1))

@@ -134,7 +134,9 @@ class StratifiedSpace:
         self.can_pin = self.placement.can_pin
         self.chain_cols = self.placement.chain_cols
         self.perturb = self.placement.perturb
-        self.proj.levers = topo.levers(metric.random_config)
+        reach = topo.reach(metric.random_config)
+        self.proj.levers = topo.levers(reach)
+        self.proj.geom_levers = reach[self.geo.g1] + reach[self.geo.g2]
         self.cones = Cones(topo, metric, self.proj, scene)
         # a simulated push's robot path is the one physics ran: it is not pressed after
         depth = 0.0 if cfg.mechanics == "simulated" else cfg.press * cfg.contact_tol

@@ -208,13 +208,24 @@ class Topology:
         return self.all_cols if free and len(self.object_cols) else self.robot_cols
 
     # ---------------------------------------------------------------- bounds
-    def levers(self, draw: Draw, samples: int = 64) -> np.ndarray:
+    def levers(self, reach: np.ndarray) -> np.ndarray:
         """(npairs, nv): a bound on how fast a point of either body of each pair moves per
-        unit of each coordinate [m per unit]: for a hinge or a ball's coordinate the
-        farthest any of the body's geoms reaches from the joint's anchor (geom centre plus
-        bounding radius, the largest over `samples` configurations `draw` gives, plus a
-        tenth), for a slide 1. A pair's gap changes by at most the sum over its two
-        bodies (`Projector.crossings`)."""
+        unit of each coordinate [m per unit], the largest of its geoms' `reach` on each
+        side. A pair's gap changes by at most the sum over its two bodies
+        (`Projector.crossings`)."""
+        levers = np.zeros((len(self.pairs), self.model.nv))
+        for i, p in enumerate(self.pairs):
+            for geoms in (p.geom_ids1, p.geom_ids2):
+                if geoms:
+                    levers[i] += reach[list(geoms)].max(axis=0)
+        return levers
+
+    def reach(self, draw: Draw, samples: int = 64) -> np.ndarray:
+        """(ngeom, nv): how fast a point of each geom moves per unit of each coordinate, at
+        most [m per unit]: for a hinge or a ball's coordinate the farthest the geom reaches
+        from the joint's anchor (its centre plus its bounding radius, the largest over
+        `samples` configurations `draw` gives, plus a tenth), for a slide 1. A geom pair's
+        gap changes by at most the sum of its two rows."""
         m = self.model
         d = mujoco.MjData(m)
         rng = np.random.default_rng(1)
@@ -229,12 +240,7 @@ class Topology:
             )
             reach = np.maximum(reach, np.where(hinge_like[None, :], 1.1 * far, 1.0))
         reach *= self.body_dofs[m.geom_bodyid]
-        levers = np.zeros((len(self.pairs), m.nv))
-        for i, p in enumerate(self.pairs):
-            for geoms in (p.geom_ids1, p.geom_ids2):
-                if geoms:
-                    levers[i] += reach[list(geoms)].max(axis=0)
-        return levers
+        return reach
 
     def _object_scale(self) -> np.ndarray:
         """(k,) length per unit of each object coordinate: 1 for a slide, the object's

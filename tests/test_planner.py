@@ -140,6 +140,18 @@ def test_lever_bound_covers_every_gap_change(task: str, spread: float, slack: fl
         cut = space.geo.pair_cutoff
         exact = (phi0 < cut) & (phi1 < cut)  # beyond their cut-off gaps are lower bounds
         assert np.all(np.abs(phi1 - phi0)[exact] <= (L @ np.abs(dq))[exact] + slack)
+        # ... and geom pair by geom pair, where the sweep bounds each geom pair's gap by its
+        # own geoms' reach (no looser than the pair's)
+        G = space.proj.geom_levers
+        assert G is not None
+        geo = space.geo
+        gp0 = geo.geom_gaps_at(q0, np.arange(len(geo.g1)))
+        gp1 = geo.geom_gaps_at(q1, np.arange(len(geo.g1)))
+        cut_gp = geo.cut_gp
+        exact_gp = (gp0 < cut_gp) & (gp1 < cut_gp)
+        assert np.all(np.abs(gp1 - gp0)[exact_gp] <= (G @ np.abs(dq))[exact_gp] + slack)
+    gps, owner = space.geo.geom_pair_of(np.arange(len(space.pairs)))
+    assert np.all(G[gps] <= L[owner] + 1e-12)
 
 
 @pytest.mark.parametrize(("slide_gap", "held"), [(0.005, True), (0.002, False)])
