@@ -29,6 +29,8 @@ from stratcli.support import lowest_point, underside_points
 
 __all__ = ["turn_growth"]
 
+_NEAR = 0.01  # a held pair's robot geom nearer the object than this touches it [m]
+
 
 def turn_growth(plan: Plan, dyn: Dynamics, pairs: Mapping[str, PairGeoms]) -> float:
     """G of the plan (see the module) for a planar object resting on its table.
@@ -58,10 +60,10 @@ def turn_growth(plan: Plan, dyn: Dynamics, pairs: Mapping[str, PairGeoms]) -> fl
         touched = [g for g in (*pg.geoms1, *pg.geoms2) if g in on_object]
         dyn.place0(wps[k - 1])
         o0 = d0.xpos[body] + d0.xmat[body].reshape(3, 3) @ centre
-        best, point = np.inf, None
+        best, point = _NEAR, None  # beyond it mj_geomDistance leaves no witness points
         for g1 in robot:
             for g2 in touched:
-                dist = mujoco.mj_geomDistance(m0, d0, g1, g2, 0.01, fromto)
+                dist = mujoco.mj_geomDistance(m0, d0, g1, g2, _NEAR, fromto)
                 if dist < best:
                     best, point = dist, fromto[3:].copy()
         dyn.place0(wps[k])
