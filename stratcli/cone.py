@@ -21,7 +21,7 @@ from stratcli.mechanics import LimitSurface, admits, motion_cone, nearest_admitt
 from stratcli.metric import Metric, norm3, wnorm
 from stratcli.projection import Projector
 from stratcli.scene import Scene
-from stratcli.support import lowest_point, underside_points
+from stratcli.support import limit_surface
 from stratcli.topology import Topology
 
 __all__ = ["ConeRow", "Cones", "Quasistatic"]
@@ -362,13 +362,10 @@ class Quasistatic:
         body = bodies.pop()
         geo.set_qpos(topo.start_q)
         d = geo.data
-        R, x = d.xmat[body].reshape(3, 3), d.xpos[body]
         geoms = [g for g in range(m.ngeom) if int(m.geom_bodyid[g]) == body]
-        # equal pressure on the points the replay's own feet are at
-        under = underside_points(m, d, geoms, lowest_point(m, d, geoms))
-        points = [(R.T @ (p - x))[:2] for p in under]
         self.order = np.array([cols["x"], cols["y"], cols["yaw"]], dtype=np.intp)
-        self.ls = LimitSurface.of_support(np.array(points))
+        # equal pressure on the points the replay's own feet are at
+        self.ls = limit_surface(m, d, body, geoms)
         # the replay's pressure is not the uniform one assumed (a push above the support
         # tips it toward the front feet): a push must hold under a limit surface of a
         # smaller and a larger radius too (`planner.pressure_margin`)

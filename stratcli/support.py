@@ -9,7 +9,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-__all__ = ["GRID", "INSET", "lowest_point", "underside_points"]
+from stratcli.mechanics import LimitSurface
+
+__all__ = ["GRID", "INSET", "limit_surface", "lowest_point", "underside_points"]
 
 GRID = 4  # points along each side of a box's underside
 INSET = 0.001  # how far inside a box's edges the outer points lie [m] (the replay's foot radius)
@@ -54,3 +56,13 @@ def underside_points(
         elif float(c[2]) - float(model.geom_rbound[g]) <= low + 1e-6:
             points.append(np.array([c[0], c[1], low]))
     return np.array(points).reshape(-1, 3)
+
+
+def limit_surface(
+    model: mujoco.MjModel, data: mujoco.MjData, body: int, geoms: list[int]
+) -> LimitSurface:
+    """The limit surface of the object `body` (its `geoms`) at the placed state: equal
+    pressure on `underside_points` at its lowest point, in the body's frame."""
+    R, x = data.xmat[body].reshape(3, 3), data.xpos[body]
+    under = underside_points(model, data, geoms, lowest_point(model, data, geoms))
+    return LimitSurface.of_support(np.array([(R.T @ (p - x))[:2] for p in under]))

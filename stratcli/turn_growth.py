@@ -23,9 +23,8 @@ import mujoco
 import numpy as np
 
 from stratcli.dynamics import Dynamics, PairGeoms
-from stratcli.mechanics import LimitSurface
 from stratcli.plan import Plan
-from stratcli.support import lowest_point, underside_points
+from stratcli.support import limit_surface
 
 __all__ = ["turn_growth"]
 
@@ -44,10 +43,7 @@ def turn_growth(plan: Plan, dyn: Dynamics, pairs: Mapping[str, PairGeoms]) -> fl
     on_object = set(dyn.object_geoms)
     wps = [np.array(w.qpos, dtype=float) for w in plan.waypoints]
     dyn.place0(wps[0])
-    geoms = sorted(on_object)
-    R, x = d0.xmat[body].reshape(3, 3), d0.xpos[body].copy()
-    under = underside_points(m0, d0, geoms, lowest_point(m0, d0, geoms))
-    ls = LimitSurface.of_support(np.array([(R.T @ (p - x))[:2] for p in under]))
+    ls = limit_surface(m0, d0, body, sorted(on_object))
     centre = np.array([ls.centre[0], ls.centre[1], 0.0])
     fromto = np.zeros(6)
     total = 0.0
