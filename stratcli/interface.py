@@ -272,3 +272,8 @@ class Space(Protocol):
         """A solved path with its held contacts pressed in (`stratcli.press`), or the
         path as it is."""
         ...
+
+    def step_clear(self, a: Waypoint, b: Waypoint) -> bool:
+        """Whether the straight step from a to b passes through no surface and keeps the
+        contacts held at both ends in their cones."""
+        ...

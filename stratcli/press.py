@@ -87,7 +87,7 @@ class Press:
                         pressed[r] = self._run(path[lo:hi], moved)
                 start = 0
                 continue
-            bad = self._crossed(out, start)
+            bad = self._crossed(out, start, path)
             if bad is None:
                 return out
             hit = [r for r, (lo, hi) in enumerate(runs) if lo <= bad + 1 and bad < hi]
@@ -144,21 +144,29 @@ class Press:
             out.append(Waypoint(State(pr.q, st.active, anchors, faces), wp.move))
         return out
 
-    def _crossed(self, path: list[Waypoint], start: int = 0) -> int | None:
-        """The first step k >= start (waypoint k to k + 1) that passes through a surface, or that
-        moves the object's point of a contact held at both ends outside its cone (as
-        `strat check` takes the cone: the normal at the step's start), or None."""
-        proj = self.proj
+    def _crossed(self, path: list[Waypoint], start: int, search: list[Waypoint]) -> int | None:
+        """The first step k >= start (waypoint k to k + 1) that is not `clear`, or None.
+        A step whose two waypoints are the search's own (`search`, index for index) is
+        not checked again: the search checked each step it took as `clear` does."""
         for k in range(start, len(path) - 1):
             a, b = path[k], path[k + 1]
-            held = tuple(sorted(set(a.state.active) & set(b.state.active)))
-            phi = proj.evaluate(a.state.q)
-            points = self.cones.points(self.cones.data(held)) if held else []
-            if not proj.segment_clear(a.state.q, b.state.q, phi, held):
-                return k
-            if points and not self.cones.finite_ok(points):
+            if a is search[k] and b is search[k + 1]:
+                continue
+            if not self.clear(a, b):
                 return k
         return None
+
+    def clear(self, a: Waypoint, b: Waypoint) -> bool:
+        """Whether the straight step from a to b passes through no surface and moves the
+        object's point of each contact held at both ends inside its cone (as `strat
+        check` takes the cone: the normal at the step's start)."""
+        proj = self.proj
+        held = tuple(sorted(set(a.state.active) & set(b.state.active)))
+        phi = proj.evaluate(a.state.q)
+        points = self.cones.points(self.cones.data(held)) if held else []
+        if not proj.segment_clear(a.state.q, b.state.q, phi, held):
+            return False
+        return not points or self.cones.finite_ok(points)
 
     def _anchors(self, path: list[Waypoint]) -> dict[tuple[int, bytes, bytes], Anchor]:
         """Each robot-object sticking anchor of the path with its object point moved into

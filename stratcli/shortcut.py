@@ -109,14 +109,19 @@ def _connect(space: Space, a: Waypoint, b: Waypoint, step: float) -> list[Waypoi
     move = "within" if a.state.active else "free"
     gap = space.norm(space.difference(a.state.q, b.state.q))
     if gap <= _ARRIVED * step:
-        return [Waypoint(b.state, move)]
+        end = Waypoint(b.state, move)
+        return [end] if space.step_clear(a, end) else None
     steps = int(gap / step) + 4
     seg = space.within(a.state, b.state.q, max_steps=steps, object_free=False)
     if seg.end != "reached" or not seg.waypoints:
         return None
     if any(not _same_leaf(w, b) for w in seg.waypoints):
         return None
-    last = seg.waypoints[-1].state.q
-    if space.norm(space.difference(last, b.state.q)) > _ARRIVED * step:
+    last = seg.waypoints[-1]
+    if space.norm(space.difference(last.state.q, b.state.q)) > _ARRIVED * step:
         return None
-    return [*seg.waypoints, Waypoint(b.state, move)]
+    # the hop onto b is the one step here the move did not take itself
+    end = Waypoint(b.state, move)
+    if not space.step_clear(last, end):
+        return None
+    return [*seg.waypoints, end]

@@ -141,6 +141,7 @@ class StratifiedSpace:
         # a simulated push's robot path is the one physics ran: it is not pressed after
         depth = 0.0 if cfg.mechanics == "simulated" else cfg.press * cfg.contact_tol
         self.press = Press(topo, self.proj, self.cones, self.faces, depth)
+        self.step_clear = self.press.clear
         self.push_alignment = self.cones.push_alignment
         self.rollout = _rollout(scene) if cfg.mechanics == "simulated" else None
         self.geodesic = Geodesic(

@@ -285,6 +285,9 @@ class FakeSpace:
     def press(self, path: list[Waypoint]) -> list[Waypoint]:
         return path
 
+    def step_clear(self, a: Waypoint, b: Waypoint) -> bool:
+        return True
+
     def within(
         self,
         state: State,

@@ -10,13 +10,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from tests.markers import needs_menagerie
 
 from stratcli.check import check_plan
 from stratcli.plan import load_plan
+from stratcli.planner import Planner
 from stratcli.scene import load_scene
 from stratcli.solve import plan_task
 from stratcli.space import StratifiedSpace
+from tests.markers import needs_menagerie
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
 
@@ -100,3 +101,39 @@ def test_a_press_carried_onto_the_next_waypoint_keeps_the_joints_in_range(
     assert all(space.proj.within_limits(np.array(w.qpos)) for w in load_plan(out).waypoints)
     report = check_plan(out)
     assert report.ok, report.violations[:3]
+
+
+def test_the_press_checks_its_own_steps_and_not_the_searchs(tmp_path: Path) -> None:
+    """Every step the press changed is checked as `clear`; a step of two waypoints the
+    search made itself is not checked again."""
+    task = with_press(tmp_path, 0.5)
+    space = StratifiedSpace(load_scene(task))
+    press = space.press
+    captured: dict[str, list] = {}
+    original = press.__call__
+
+    def keep(path: list) -> list:
+        captured["in"] = list(path)
+        out = original(path)
+        captured["out"] = list(out)
+        return out
+
+    space.press = keep  # type: ignore[method-assign]
+    result = Planner(space, seed=0).solve(time_limit=30.0)
+    assert result.solved
+    checked: list[tuple[object, object]] = []
+    clear = press.clear
+
+    def spy(a: object, b: object) -> bool:
+        checked.append((a, b))
+        return clear(a, b)  # type: ignore[arg-type]
+
+    press.clear = spy  # type: ignore[method-assign]
+    path, out = captured["in"], press(captured["in"])
+    assert [w.state.q.tobytes() for w in out] == [w.state.q.tobytes() for w in captured["out"]]
+    changed = [
+        k for k in range(len(path) - 1) if out[k] is not path[k] or out[k + 1] is not path[k + 1]
+    ]
+    assert changed, "the plan holds contacts to press"
+    assert len(changed) < len(path) - 1, "and steps the search made"
+    assert {(id(a), id(b)) for a, b in checked} == {(id(out[k]), id(out[k + 1])) for k in changed}

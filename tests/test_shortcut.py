@@ -55,3 +55,20 @@ def test_a_path_that_visits_each_stratum_once_is_kept() -> None:
     made = next(k for k, w in enumerate(path) if w.state.active)
     head = path[: made + 1]
     assert drop_detours(space, head) == head
+
+
+def test_a_detour_whose_last_hop_is_not_clear_is_kept() -> None:
+    """The hop onto the waypoint a splice rejoins is the one step the move did not take
+    itself: where it is not clear, the detour stays."""
+    space = StratifiedSpace(load_scene(TASKS / "point2d.yaml"))
+    path = _detour(space)
+    hops: list[tuple[Waypoint, Waypoint]] = []
+
+    def refuse(a: Waypoint, b: Waypoint) -> bool:
+        hops.append((a, b))
+        return False
+
+    space.step_clear = refuse  # type: ignore[method-assign]
+    out = drop_detours(space, path)
+    assert hops, "a splice was tried"
+    assert out == path
