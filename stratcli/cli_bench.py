@@ -147,11 +147,12 @@ def bench(
             progress.stop()
             fail(exc)
             return
-    from stratcli.bench import read_trials, summarize, trials_path
+    from stratcli.bench import PERTURBED, read_trials, summarize, trials_path
+    from stratcli.report import perturbed_label
 
     t = Table(
         "task", "solved", "median time", "quickest", "90th pct", "slowest", "makes / breaks",
-        "executes in physics",
+        "executes in physics", *(perturbed_label(n) for n in PERTURBED if perturb),
     )  # fmt: skip
 
     def ms(v: object) -> str:
@@ -168,6 +169,7 @@ def bench(
             ms(sm["max_time_s"]),
             _makes_breaks(sm["median_makes"], sm["median_breaks"]),
             f"{sm['executes']}/{sm['simulated']}" if sm["simulated"] else "-",
+            *(_of(sm.get(f"executes_{n}")) for n in PERTURBED if perturb),
         )
     console.print(t)
     del results
@@ -228,6 +230,13 @@ def report(
     for note in figures.skipped:
         console.print(f"[yellow]no figure[/] {escape(note)}", highlight=False)
     console.print("wrote " + ", ".join(str(p) for p in tables + figures.written))
+
+
+def _of(counted: object) -> str:
+    """A (k, n) count as "k/n", or "-" for none."""
+    if not isinstance(counted, tuple):
+        return "-"
+    return f"{counted[0]}/{counted[1]}"
 
 
 def _makes_breaks(makes: object, breaks: object) -> str:

@@ -17,7 +17,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from stratcli.bench import read_trials, summarize
+from stratcli.bench import PERTURBED, read_trials, summarize
 from stratcli.errors import StratError
 from stratcli.figures import (
     STORYBOARD_FRAMES,
@@ -132,6 +132,8 @@ class Row:
         mean_solved_time_s: Mean planning time over solved trials [s].
         simulated: Solved plans replayed in physics (`strat simulate`).
         executes: Of those, the ones that executed (the object ended within the goal).
+        perturbed: Per friction scaling of `strat bench --perturb` (its name, e.g.
+            "support_0.5x"): the plans that executed under it, and those replayed so.
         median_makes: Median contacts made, over solved trials.
         median_breaks: Median contacts broken, over solved trials.
         machines: The distinct machines the trials ran on.
@@ -158,6 +160,7 @@ class Row:
     mean_solved_time_s: float | None = None
     simulated: int = 0
     executes: int = 0
+    perturbed: tuple[tuple[str, int, int], ...] = ()
 
     @property
     def ratio(self) -> float | None:
@@ -219,6 +222,11 @@ def build_table(results_dir: str | os.PathLike[str]) -> list[Row]:
                 mean_solved_time_s=_opt_float(sm["mean_solved_time_s"]),
                 simulated=int(sm["simulated"]),  # type: ignore[call-overload]
                 executes=int(sm["executes"]),  # type: ignore[call-overload]
+                perturbed=tuple(
+                    (name, *sm[f"executes_{name}"])  # type: ignore[misc]
+                    for name in PERTURBED
+                    if f"executes_{name}" in sm
+                ),
             )
         )
     if not rows:
@@ -348,6 +356,11 @@ def _ratio(row: Row) -> str:
     return f"{statistics.median(q):.3g}x" if q else "-"
 
 
+def perturbed_label(name: str) -> str:
+    """A friction scaling's name as a reader says it: "support_0.5x" -> "support 0.5x"."""
+    return name.replace("_", " ")
+
+
 def _summary(head: str, parts: list[str]) -> list[str]:
     """One footnote, `head` and then the tasks' parts, where any task has one."""
     return [head + "; ".join(parts) + "."] if parts else []
@@ -368,6 +381,16 @@ def _footnotes(rows: Sequence[Row], results_dir: Path) -> list[str]:
         "Coulomb friction, an object on a pivot with the pivot's friction and damping), ends "
         "within the goal's tolerances, of those replayed.",
     ]
+    notes += _summary(
+        "Executes with the physics perturbed (`strat bench --perturb`: each solved plan "
+        "replayed again with the table's friction at 0.5x and at 2x, and with the contact "
+        "friction at 0.5x): ",
+        [
+            f"{r.task} " + ", ".join(f"{perturbed_label(n)} {k}/{m}" for n, k, m in r.perturbed)
+            for r in rows
+            if r.perturbed
+        ],
+    )
     notes += _summary(
         "Reference workload (`stratcli.reference`, timed in each trial's worker before it "
         "plans; the machine's speed drifts, so compare median time / reference across "

@@ -417,6 +417,32 @@ def test_bench_command_prints_the_table(tmp_path: Path, monkeypatch: pytest.Monk
     assert not (tmp_path / "results").exists(), "--out is where everything goes"
 
 
+def test_bench_command_prints_the_perturbed_replays(tmp_path: Path) -> None:
+    """With --perturb the printed table has a column per friction scaling, each counting
+    the plans that executed under it of those replayed, as the trial records say."""
+    result = CliRunner(env=ENV).invoke(
+        app,
+        ["bench", str(TASKS / "planar_push.yaml"), "--trials", "1", "--workers", "1",
+         "--perturb", "--out", str(tmp_path / "r")],
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    table = [line for line in result.output.splitlines() if line.startswith(("│", "|", "┃"))]
+    head = " ".join(table[0:4])
+    assert all(word in head for word in ("support", "contact", "0.5x", "2x")), head
+    (row,) = [
+        [c.strip() for c in re.split(r"[│|]", line)][1:-1]
+        for line in table
+        if "planar_push" in line
+    ]
+    (rec,) = lines(tmp_path / "r" / "planar_push" / "trials.jsonl")
+    assert rec["solved"], rec
+    want = [
+        f"{int(bool(rec[f'executes_{n}']))}/1"
+        for n in ("support_0.5x", "support_2x", "contact_0.5x")
+    ]
+    assert row[8:11] == want, row
+
+
 def test_bench_command_rejects_a_broken_task_before_running(tmp_path: Path) -> None:
     result = CliRunner(env=ENV).invoke(
         app, ["bench", str(tmp_path / "none.yaml"), "--trials", "1", "--out", str(tmp_path / "r")]

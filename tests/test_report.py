@@ -415,3 +415,26 @@ def test_strata_picture_of_a_point2d_plan(tmp_path: Path) -> None:
     assert out.read_bytes().startswith(b"\x89PNG") and out.stat().st_size > 5000
     with pytest.raises(StratError, match="two robot coordinates"):
         plot_strata(results / "planar_push" / "plans" / "seed0000.json", tmp_path / "x.png")
+
+
+def test_the_perturbed_replays_are_in_the_notes(results: Path, tmp_path: Path) -> None:
+    """Where trials were replayed with the physics perturbed (`strat bench --perturb`),
+    the counts that executed under each scaling are summarised under the table, from the
+    records; a results folder without them has no such line."""
+    out = copy_results(results, tmp_path / "r")
+    trials = out / "point2d" / "trials.jsonl"
+    records = read_trials(trials)
+    for k, r in enumerate(records):
+        r.update({"executes": k == 0, "executes_support_0.5x": k < 2})
+        r.update({"executes_support_2x": False, "executes_contact_0.5x": True})
+    trials.write_text("".join(json.dumps(r) + "\n" for r in records))
+    n = len(records)
+    rows = build_table(out)
+    (p,) = [r for r in rows if r.task == "point2d"]
+    assert p.perturbed == (("support_0.5x", 2, n), ("support_2x", 0, n), ("contact_0.5x", n, n))
+    (line,) = [x for x in table_markdown(rows, out).splitlines() if "physics perturbed" in x]
+    assert f"point2d support 0.5x 2/{n}, support 2x 0/{n}, contact 0.5x {n}/{n}" in line
+    assert "broken" not in line
+    assert not [
+        x for x in table_markdown(build_table(results), results).splitlines() if "perturbed" in x
+    ]
