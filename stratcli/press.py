@@ -147,7 +147,8 @@ class Press:
     def _crossed(self, path: list[Waypoint], start: int, search: list[Waypoint]) -> int | None:
         """The first step k >= start (waypoint k to k + 1) that is not `clear`, or None.
         A step whose two waypoints are the search's own (`search`, index for index) is
-        not checked again: the search checked each step it took as `clear` does."""
+        not checked again: the search swept each step it took and checked its held
+        contacts' cones (a detour's splice checks the one hop it adds with `clear`)."""
         for k in range(start, len(path) - 1):
             a, b = path[k], path[k + 1]
             if a is search[k] and b is search[k + 1]:
