@@ -57,7 +57,8 @@ def bench(
         bool,
         typer.Option(
             help="replay it also with the table's friction at 0.5x and 2x and the contact "
-            "friction at 0.5x"
+            "friction at 0.5x (a column each in the table printed at the end; `strat "
+            "report` counts them under its table)"
         ),
     ] = False,
 ) -> None:
