@@ -23,7 +23,8 @@ from stratcli.plan import check_outputs, scene_file_name
 
 __all__ = [
     "TrialSpec", "run_trial", "run_bench", "check_bench", "check_backend", "read_trials",
-    "trials_path", "summarize", "machine", "THREAD_VARS", "BACKENDS", "RAY_TASK_OPTIONS",
+    "trials_path", "summarize", "machine", "perturbed_label", "PERTURBED", "THREAD_VARS",
+    "BACKENDS", "RAY_TASK_OPTIONS",
 ]  # fmt: skip
 
 THREAD_VARS = (
@@ -53,6 +54,12 @@ class TrialSpec:
 
 # friction scales (support, contact) a plan is replayed under with `perturb`, by name
 PERTURBED = {"support_0.5x": (0.5, 1.0), "support_2x": (2.0, 1.0), "contact_0.5x": (1.0, 0.5)}
+
+
+def perturbed_label(name: str) -> str:
+    """A friction scaling's name as a reader says it: "support_0.5x" -> "support 0.5x"."""
+    return name.replace("_", " ")
+
 
 # the plan stats each trial record carries beside its time
 _RECORD_STATS = ("makes", "breaks", "nodes", "path_length", "strata_visited", "goal_distance")

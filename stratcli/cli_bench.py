@@ -148,8 +148,7 @@ def bench(
             progress.stop()
             fail(exc)
             return
-    from stratcli.bench import PERTURBED, read_trials, summarize, trials_path
-    from stratcli.report import perturbed_label
+    from stratcli.bench import PERTURBED, perturbed_label, read_trials, summarize, trials_path
 
     t = Table(
         "task", "solved", "median time", "quickest", "90th pct", "slowest", "makes / breaks",

@@ -17,7 +17,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from stratcli.bench import PERTURBED, read_trials, summarize
+from stratcli.bench import PERTURBED, perturbed_label, read_trials, summarize
 from stratcli.errors import StratError
 from stratcli.figures import (
     STORYBOARD_FRAMES,
@@ -354,11 +354,6 @@ def _ratio(row: Row) -> str:
         if isinstance(r.get("time_s"), float) and isinstance(r.get("reference_s"), float)
     ]
     return f"{statistics.median(q):.3g}x" if q else "-"
-
-
-def perturbed_label(name: str) -> str:
-    """A friction scaling's name as a reader says it: "support_0.5x" -> "support 0.5x"."""
-    return name.replace("_", " ")
 
 
 def _summary(head: str, parts: list[str]) -> list[str]:
