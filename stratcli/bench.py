@@ -184,6 +184,8 @@ def _replays(plan_path: Path, *, perturb: bool) -> dict[str, object]:
         "sim_first_off_waypoint": nominal.first_off_waypoint,
         "sim_unstable_at": nominal.unstable_at,
         "sim_turn_growth": nominal.turn_growth,
+        "sim_max_robot_lag": nominal.max_robot_lag,
+        "sim_robot_lag_first_off": nominal.robot_lag_first_off,
     }
     for name, (support, contact) in PERTURBED.items() if perturb else ():
         replay = simulate_file(plan_path, support_scale=support, contact_scale=contact)

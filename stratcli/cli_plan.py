@@ -222,6 +222,14 @@ def simulate(
             "first off the plan",
             "never" if first is None else f"waypoint {first} (>1 cm or >5 deg)",
         )
+        if replay.servoed:
+            at = replay.robot_lag_first_off
+            table.add_row(
+                "robot tracking",
+                f"up to {replay.max_robot_lag * 1000:.3g} mm from the path (waypoint "
+                f"{replay.robot_lag_waypoint})"
+                + ("" if at is None else f"; {at * 1000:.3g} mm at waypoint {first}"),
+            )
         if replay.turn_growth is not None:
             table.add_row(
                 "one-point pushes",

@@ -98,6 +98,15 @@ class Dynamics:
         self.place0(np.asarray(q0, dtype=float))
         self.m = self._build(spec, pairs)
         self.d = mujoco.MjData(self.m)
+        # the robot's bodies (every named body not on the object), in both models
+        on_object = [False] * m0.nbody
+        for b in range(1, m0.nbody):
+            on_object[b] = b == self.body or on_object[int(m0.body_parentid[b])]
+        named = [b for b in range(1, m0.nbody) if not on_object[b] and m0.body(b).name]
+        self.robot_bodies0 = np.array(named, dtype=np.intp)
+        self.robot_bodies = np.array(
+            [self.m.body(m0.body(b).name).id for b in named], dtype=np.intp
+        )
         # the servoed joints: (planning qpos address, actuator id in the sim, ctrl range)
         self.servos: list[tuple[int, int, float, float]] = []
         if physics.drive == "servo":
@@ -303,6 +312,15 @@ class Dynamics:
         for a0, a, v0, v, kind in joints:
             d.qpos[a : a + QPOS_SIZE[kind]] = qpos[a0 : a0 + QPOS_SIZE[kind]]
             d.qvel[v : v + DOF_SIZE[kind]] = qvel[v0 : v0 + DOF_SIZE[kind]]
+
+    def robot_lag(self, qpos: np.ndarray) -> float:
+        """How far the sim's robot is from where the planning qpos puts it: the largest
+        distance of a robot body's origin [m] (0 for a robot set from the path)."""
+        if not len(self.robot_bodies):
+            return 0.0
+        self.place0(qpos)
+        diff = self.d.xpos[self.robot_bodies] - self.d0.xpos[self.robot_bodies0]
+        return float(np.max(np.linalg.norm(diff, axis=1)))
 
     def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """The object body's world position and quaternion in the sim."""

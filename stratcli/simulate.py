@@ -53,6 +53,12 @@ class Replay:
         turn_growth: For an object on a table, G of `stratcli.turn_growth`: open loop,
             the plan's one-point pushes can grow an error in the object's turn e^G
             times; None for an object on a pivot.
+        max_robot_lag: The largest distance of a robot body from where the plan puts
+            it, over the waypoints [m]: the servos' tracking error (0 where the robot is
+            set from the path).
+        robot_lag_waypoint: The waypoint of `max_robot_lag`.
+        robot_lag_first_off: That distance at `first_off_waypoint` [m]: small there, the
+            object left a robot that followed the plan; None when the object never left.
     """
 
     executes: bool
@@ -72,6 +78,9 @@ class Replay:
     unstable_at: int | None = None
     servoed: int = 0
     turn_growth: float | None = None
+    max_robot_lag: float = 0.0
+    robot_lag_waypoint: int = 0
+    robot_lag_first_off: float | None = None
 
     def to_dict(self) -> dict[str, object]:
         """A JSON-ready mapping of every field."""
@@ -93,6 +102,9 @@ class Replay:
             "unstable_at": self.unstable_at,
             "servoed": self.servoed,
             "turn_growth": self.turn_growth,
+            "max_robot_lag": self.max_robot_lag,
+            "robot_lag_waypoint": self.robot_lag_waypoint,
+            "robot_lag_first_off": self.robot_lag_first_off,
         }
 
 
@@ -246,6 +258,7 @@ class _Replay:
         t = 0.0
         worst = (0.0, 0.0, 0)
         first_off: int | None = None
+        lag, lag_at, lag_first_off = 0.0, 0, None
         unstable: int | None = None
         for k in range(1, len(wps)):
             q0, q1 = wps[k - 1], wps[k]
@@ -263,8 +276,11 @@ class _Replay:
             turn = _quat_angle_deg(quat, want_quat)
             if (off, turn) > worst[:2]:
                 worst = (off, turn, k)
+            here = dyn.robot_lag(q1)
+            if here > lag:
+                lag, lag_at = here, k
             if first_off is None and (off > 0.01 or turn > 5.0):
-                first_off = k
+                first_off, lag_first_off = k, here
         for _ in range(math.ceil(self.physics.settle / dt) if unstable is None else 0):
             dyn.drive(wps[-1], np.zeros(m0.nv))
             mujoco.mj_step(m, d)
@@ -299,6 +315,9 @@ class _Replay:
             unstable_at=unstable,
             servoed=len(dyn.servos),
             turn_growth=self._turn_growth(),
+            max_robot_lag=lag,
+            robot_lag_waypoint=lag_at,
+            robot_lag_first_off=lag_first_off,
         )
 
     def _turn_growth(self) -> float | None:

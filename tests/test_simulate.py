@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 from test_check import make_plan, record, wp
-from tests.markers import needs_menagerie
 
 from stratcli.errors import StratError
 from stratcli.plan import GoalRecord, SE2GoalRecord, save_plan
 from stratcli.simulate import Replay, simulate_file, simulate_plan
 from stratcli.support import GRID, INSET
 from stratcli.task import Physics
+from tests.markers import needs_menagerie
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
 HALF = (0.05, 0.025)  # the block's half length and width [m]
@@ -58,12 +58,12 @@ def push(
 ) -> Replay:
     """Touch the -x face `offset` from its centre line and push `dist` along x (a negative
     `dist` pulls); the goal is the block where a perfect push would leave it."""
+    moved = max(dist - 0.0005, 0.0)
     waypoints = [
         wp([-0.2, offset, 0.0, 0.0, 0.0], [], "start"),
         wp([TOUCH, offset, 0.0, 0.0, 0.0], ["push"], "make"),
-        wp([TOUCH + dist, offset, 0.0, 0.0, 0.0], ["push"], "within"),
+        wp([TOUCH + dist, offset, moved, 0.0, 0.0], ["push"], "within"),
     ]
-    moved = max(dist - 0.0005, 0.0)
     goal = GoalRecord(
         se2=SE2GoalRecord(
             joints=["bx", "by", "byaw"],
@@ -146,6 +146,9 @@ def test_a_stiff_servo_pushes_as_the_path_does(tmp_path: Path) -> None:
     assert replay.physics["drive"] == "servo"
     assert replay.executes, replay
     assert abs(replay.final_position[1]) < 0.001
+    # it tracks the path within a millimetre, and the object never leaves the plan
+    assert 0.0 < replay.max_robot_lag < 0.001, replay.max_robot_lag
+    assert replay.first_off_waypoint is None and replay.robot_lag_first_off is None
 
 
 def test_a_servo_too_weak_for_the_table_friction_leaves_the_block(tmp_path: Path) -> None:
@@ -153,8 +156,13 @@ def test_a_servo_too_weak_for_the_table_friction_leaves_the_block(tmp_path: Path
     replay = push(tmp_path, 0.0, 0.1, servoed(20000.0, force=0.5))
     assert not replay.executes
     assert abs(replay.final_position[0]) < 0.002
+    # the replay says why: the pusher stayed behind its path, by about the push (10 cm)
+    assert replay.first_off_waypoint == 2
+    assert replay.robot_lag_first_off == pytest.approx(0.1, abs=0.01)
+    assert replay.max_robot_lag == replay.robot_lag_first_off and replay.robot_lag_waypoint == 2
     kinematic = push(tmp_path, 0.0, 0.1, servoed(20000.0, force=0.5), drive="kinematic")
     assert kinematic.executes  # set from the path, the pusher has no force limit
+    assert kinematic.max_robot_lag < 1e-9  # and is where the path has it
 
 
 def test_a_plan_without_an_object_is_refused(tmp_path: Path) -> None:
