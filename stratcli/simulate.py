@@ -57,8 +57,9 @@ class Replay:
             it, over the waypoints [m]: the servos' tracking error (0 where the robot is
             set from the path).
         robot_lag_waypoint: The waypoint of `max_robot_lag`.
-        robot_lag_first_off: That distance at `first_off_waypoint` [m]: small there, the
-            object left a robot that followed the plan; None when the object never left.
+        robot_lag_first_off: The robot's distance from its path at `first_off_waypoint`
+            [m]: small there, the object left a robot that followed the plan; None when
+            the object never left it.
     """
 
     executes: bool
