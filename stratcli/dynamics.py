@@ -98,11 +98,16 @@ class Dynamics:
         self.place0(np.asarray(q0, dtype=float))
         self.m = self._build(spec, pairs)
         self.d = mujoco.MjData(self.m)
-        # the robot's bodies (every named body not on the object), in both models
+        # the robot's bodies (every named body that moves and is not on the object), in
+        # both models; a body welded to the world (a table, an obstacle) never lags
         on_object = [False] * m0.nbody
         for b in range(1, m0.nbody):
             on_object[b] = b == self.body or on_object[int(m0.body_parentid[b])]
-        named = [b for b in range(1, m0.nbody) if not on_object[b] and m0.body(b).name]
+        named = [
+            b
+            for b in range(1, m0.nbody)
+            if not on_object[b] and int(m0.body_weldid[b]) != 0 and m0.body(b).name
+        ]
         self.robot_bodies0 = np.array(named, dtype=np.intp)
         self.robot_bodies = np.array(
             [self.m.body(m0.body(b).name).id for b in named], dtype=np.intp
