@@ -109,7 +109,10 @@ class Planner(Touch):
         self.tree = Tree(self.cfg.max_nodes + 64, self.space.nq)
         self.goal_dist: list[float] = []
         self._closest = math.inf  # the least goal distance of the tree's nodes so far
-        self._closer_at = 0  # the tree's size when that last fell by 1 % (`restart_stall`)
+        self._closer_at = 0  # the tree's size when that last fell by a step (`restart_stall`)
+        # a step of 1 % of the start's distance, not of the closest's: near the goal the
+        # latter lets a tree that no longer gets anywhere creep on until the time limit
+        self._closer_step = 0.01 * self.space.goal.distance(self.space.start_q, ())
         self._solved_node = -1
         self.guide: ObjectGuide | None = None  # the object's path alone, planned in solve
         self._guide_stall = 0  # growths aimed at the guide since it last advanced
@@ -142,7 +145,7 @@ class Planner(Touch):
             return k
         gd = self.space.goal.distance(state.q, state.active)
         self.goal_dist.append(gd)
-        if gd < 0.99 * self._closest:
+        if gd < self._closest - self._closer_step:
             self._closest, self._closer_at = gd, len(self.goal_dist)
         if gd <= self.space.goal.margin and self._solved_node < 0:
             self._solved_node = k
@@ -387,7 +390,8 @@ class Planner(Touch):
     def _stalled(self) -> bool:
         """Whether the tree is to be discarded for a fresh one: it has `restart_nodes`
         nodes, or it has grown `restart_stall` times since it last came closer to the
-        goal and holds `restart_floor` nodes, doubled for each restart so far."""
+        goal by 1 % of the start's distance and holds `restart_floor` nodes, doubled for
+        each restart so far."""
         cfg, n = self.cfg, len(self.tree.states)
         if cfg.restart_nodes and n >= cfg.restart_nodes:
             return True

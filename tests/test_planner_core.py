@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from stratcli.planner import Planner, Status
 from stratcli.tree import State, Waypoint
@@ -161,6 +162,29 @@ def test_a_tree_that_stops_coming_closer_is_restarted_at_a_doubling_floor() -> N
     assert len(discarded) >= 2 and result.stats.restarts == len(discarded)
     for k, n in enumerate(discarded):
         assert 3 * 2**k <= n < 3 * 2**k + 8, discarded  # an extension may add several
+
+
+def test_a_tree_counts_as_coming_closer_only_by_a_step_of_the_start_distance() -> None:
+    """planner.restart_stall measures progress in steps of 1 % of the start's goal
+    distance: near the goal a node a few per cent closer than the closest, but by less
+    than that step, does not reset the stall (a creeping tree is still restarted)."""
+    space = FakeSpace()
+    planner = _planner_at(space, (-0.4, 0.0, 0.0, 0.0))
+    start = space.goal.distance(space.start_q)
+    assert planner._closer_step == pytest.approx(0.01 * start)
+
+    def node_at(gd: float) -> None:
+        # a node whose square lies gd tolerances from the goal, along x
+        q = space.start_q.copy()
+        q[2:4] = space.goal.at + np.array([gd * space.goal.tol, 0.0])
+        planner._add(0, (Waypoint(State(q, ()), "free"),))
+
+    node_at(0.2 * start)
+    at = planner._closer_at
+    node_at(0.2 * start - 0.5 * planner._closer_step)  # 2.5 % closer, half a step
+    assert planner._closer_at == at
+    node_at(0.2 * start - 1.5 * planner._closer_step)
+    assert planner._closer_at == len(planner.goal_dist) > at
 
 
 def test_a_state_already_in_the_tree_is_not_added_again() -> None:
