@@ -37,9 +37,9 @@ class PlannerConfig(BaseModel):
         2.0,
         ge=0,
         description="a tree that has grown to this many times its size when it last came"
-        " closer to the goal by 1 % of the start's goal distance is discarded and the search starts again from the start, once"
-        " it holds `restart_floor` nodes (doubled at each restart, so that a task that needs"
-        " large trees still gets them); 0: never",
+        " closer to the goal by 1 % of the start's goal distance is discarded and the search"
+        " starts again from the start, once it holds `restart_floor` nodes (doubled at each"
+        " restart, so that a task that needs large trees still gets them); 0: never",
     )
     restart_floor: int = Field(
         200,

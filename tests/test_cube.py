@@ -10,7 +10,6 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
-from tests.markers import needs_menagerie
 
 from stratcli.goal import Goal, quat_angle
 from stratcli.planner import Planner, walk_counts
@@ -18,6 +17,7 @@ from stratcli.scene import load_scene
 from stratcli.solve import plan_scene
 from stratcli.space import Segment, StratifiedSpace, Waypoint
 from stratcli.stratum import State, licq_rank, stack_rows
+from tests.markers import needs_menagerie
 
 TASK = Path(__file__).resolve().parents[1] / "tasks" / "cube.yaml"
 FINGERS = ("if", "mf", "rf", "th")

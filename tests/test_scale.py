@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from tests.markers import needs_menagerie
 
 from stratcli.config import PlannerConfig
 from stratcli.scale import SCALED, SceneScale
 from stratcli.scene import load_scene
 from stratcli.space import StratifiedSpace
+from tests.markers import needs_menagerie
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
 DEFAULTS = {k: float(PlannerConfig.model_fields[k].default) for k in SCALED}

@@ -7,12 +7,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
-from tests.markers import needs_menagerie
 
 from stratcli.planner import Planner
 from stratcli.projection import Projection
 from stratcli.scene import load_scene
 from stratcli.space import StratifiedSpace
+from tests.markers import needs_menagerie
 
 TASK = Path(__file__).resolve().parents[1] / "tasks" / "tblock.yaml"
 
