@@ -11,26 +11,28 @@ that hit a time limit in either bench are reported apart, since the clock cut th
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
+
+from stratcli.bench import read_trials
 
 KEYS = ("nodes", "makes", "breaks", "restarts")
 
 
 def trials(folder: str) -> dict[int, dict[str, object]]:
     """A bench folder's trials by seed."""
-    lines = (Path(folder) / "trials.jsonl").read_text().splitlines()
-    return {int(r["seed"]): r for r in map(json.loads, lines) if r}
+    rows = read_trials(Path(folder) / "trials.jsonl")
+    return {int(r["seed"]): r for r in rows}  # type: ignore[call-overload]
 
 
 def tree(r: dict[str, object]) -> tuple[object, ...]:
     return (*(r[k] for k in KEYS), round(float(r["path_length"]), 6))  # type: ignore[arg-type]
 
 
-def compare(first: str, second: str) -> tuple[list[int], list[int], list[int]]:
+def compare(
+    a: dict[int, dict[str, object]], b: dict[int, dict[str, object]]
+) -> tuple[list[int], list[int], list[int]]:
     """Seeds in both benches: the same trees, different trees, cut by a time limit."""
-    a, b = trials(first), trials(second)
     same, differ, cut = [], [], []
     for s in sorted(set(a) & set(b)):
         if "time_limit" in (a[s]["status"], b[s]["status"]):
@@ -44,8 +46,9 @@ def compare(first: str, second: str) -> tuple[list[int], list[int], list[int]]:
 
 if __name__ == "__main__":
     first, second = sys.argv[1], sys.argv[2]
-    same, differ, cut = compare(first, second)
-    commits = {trials(f)[min(trials(f))].get("commit") for f in (first, second)}
+    benches = trials(first), trials(second)
+    same, differ, cut = compare(*benches)
+    commits = {t[min(t)].get("commit") for t in benches}
     print(f"{first} against {second} (commits {', '.join(map(str, sorted(commits)))}):")
     print(f"  {len(same)} seeds the same trees, {len(differ)} different: {differ}")
     print(f"  {len(cut)} cut by a time limit in either: {cut}")
