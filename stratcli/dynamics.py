@@ -30,6 +30,10 @@ _FREE = int(mujoco.mjtJoint.mjJNT_FREE)
 QPOS_SIZE = {_SLIDE: 1, _HINGE: 1, _BALL: 4, _FREE: 7}
 DOF_SIZE = {_SLIDE: 1, _HINGE: 1, _BALL: 3, _FREE: 6}
 _SOLREF = (0.004, 1.0)  # stiff contacts: a time constant of four steps, critically damped
+# the table under a planar object: soft enough that a sliding block does not chatter on
+# it (at the stiff contacts' 4 ms its load swings to zero and back at 1 cm/s)
+_SUPPORT_SOLREF = (0.04, 1.0)
+_SETTLE_STEPS = 400  # steps the object is left to rest on that table before a replay
 _GRAVITY = 9.81  # [m/s^2]
 _FOOT = INSET  # radius of the spheres the object rests on [m]: inside the box's edges
 _NOSLIP = 20  # no-slip iterations per step
@@ -97,6 +101,8 @@ class Dynamics:
         self.robot_geoms = [g for g in range(m0.ngeom) if int(m0.geom_bodyid[g]) != self.body]
         self.place0(np.asarray(q0, dtype=float))
         self.m = self._build(spec, pairs)
+        if self.support == "table":
+            self.m = self._level_support(spec, self.m)
         self.d = mujoco.MjData(self.m)
         # the robot's bodies (every named body that moves and is not on the object), in
         # both models; a body welded to the world (a table, an obstacle) never lags
@@ -221,13 +227,13 @@ class Dynamics:
         # depend on its speed); the no-slip pass makes sticking and sliding Coulomb's
         spec.option.noslip_iterations = _NOSLIP
 
-        def pair(a: str, b: str, mu: float) -> None:
+        def pair(a: str, b: str, mu: float, solref: tuple[float, float] = _SOLREF) -> None:
             spec.add_pair(
                 geomname1=a,
                 geomname2=b,
                 condim=3,
                 friction=[mu, mu, 0.0, 0.0, 0.0],
-                solref=list(_SOLREF),
+                solref=list(solref),
             )
 
         for rec in pairs:
@@ -245,7 +251,22 @@ class Dynamics:
                     pair(names[a], names[b], mu)
         if support_geom is not None:
             for k in range(len(feet)):
-                pair(support_geom, f"strat_foot_{k}", ph.support_friction)
+                pair(support_geom, f"strat_foot_{k}", ph.support_friction, _SUPPORT_SOLREF)
+        return spec.compile()
+
+    def _level_support(self, spec: mujoco.MjSpec, m: mujoco.MjModel) -> mujoco.MjModel:
+        """The dynamic model with its table plane raised by what the object sinks into it
+        at rest, so that the object resting on the soft support sits where the plan has it.
+        The sink is found by letting the object settle alone, far from every other body."""
+        d = mujoco.MjData(m)
+        adr = int(m.jnt_qposadr[m.joint("strat_object").id])
+        pos, quat = self.d0.xpos[self.body].copy(), self.d0.xquat[self.body].copy()
+        d.qpos[adr : adr + 3] = pos + np.array([1e3, 1e3, 0.0])
+        d.qpos[adr + 3 : adr + 7] = quat
+        for _ in range(_SETTLE_STEPS):
+            mujoco.mj_step(m, d)
+        plane = spec.geom("strat_support")
+        plane.pos = [0.0, 0.0, float(plane.pos[2]) + float(pos[2] - d.qpos[adr + 2])]
         return spec.compile()
 
     def _servo_joints(self, m0: mujoco.MjModel) -> dict[str, int]:

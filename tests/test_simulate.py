@@ -6,11 +6,13 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 from test_check import make_plan, record, wp
 
+from stratcli.dynamics import Dynamics, PairGeoms
 from stratcli.errors import StratError
 from stratcli.plan import GoalRecord, SE2GoalRecord, save_plan
 from stratcli.simulate import Replay, simulate_file, simulate_plan
@@ -134,6 +136,49 @@ def test_a_plan_that_pulls_leaves_the_block_behind(tmp_path: Path) -> None:
     replay = push(tmp_path, 0.0, -0.05)
     assert np.linalg.norm(replay.final_position[:2]) < 1e-4
     assert replay.max_deviation < 1e-4
+
+
+def support_loads(height: float, dist: float = 0.1) -> tuple[float, list[float]]:
+    """The block's height at rest on the replay's table, then the table's vertical load on
+    it after each of 100 equal steps of a centred push of `dist` [m] at 1 cm/s, the
+    pusher's centre `height` above the table [m]."""
+    xml = BLOCK.replace('pos="0 0 0.011"', f'pos="0 0 {height}"', 1)
+    m0 = mujoco.MjModel.from_xml_string(xml)
+    passive = [m0.joint(j).id for j in ("bx", "by", "byaw")]
+    pairs = [PairGeoms((m0.geom("pusher").id,), (m0.geom("block").id,), True)]
+    start = np.array([TOUCH, 0.0, 0.0, 0.0, 0.0])
+    dyn = Dynamics(m0, mujoco.MjSpec.from_string(xml), passive, pairs, Physics(), start)
+    dyn.rest_at(start)
+    for _ in range(300):  # left at rest, it stays where it was placed
+        dyn.drive(start, np.zeros(m0.nv))
+        mujoco.mj_step(dyn.m, dyn.d)
+    rest_height = float(dyn.object_pose()[0][2])
+    feet = {g for g in range(dyn.m.ngeom) if dyn.m.geom(g).name.startswith("strat_foot")}
+    force, loads = np.zeros(6), []
+    q = start.copy()
+    for _ in range(100):
+        nxt = q + np.array([dist / 100, 0.0, 0.0, 0.0, 0.0])
+        dyn.move(q, nxt, True)
+        q = nxt
+        load = 0.0
+        for i in range(dyn.d.ncon):
+            c = dyn.d.contact[i]
+            if c.geom1 in feet or c.geom2 in feet:
+                mujoco.mj_contactForce(dyn.m, dyn.d, i, force)
+                load += float(force[0] * c.frame[2])  # the normal force's vertical part
+        loads.append(abs(load))
+    return rest_height, loads
+
+
+@pytest.mark.parametrize("height", [0.011, 0.04])
+def test_the_table_holds_the_block_steadily_as_it_slides(height: float) -> None:
+    # at rest the block sits where the plan has it (0.025 m), and while it slides the
+    # table bears its weight (0.5 kg x 9.81 m/s^2) without chattering: stiff support
+    # contacts let the load swing to zero and back, which the pusher's friction then feels
+    rest_height, loads = support_loads(height)
+    assert rest_height == pytest.approx(0.025, abs=5e-6)
+    weight = 0.5 * 9.81
+    assert max(abs(w / weight - 1.0) for w in loads) < 0.1, (min(loads), max(loads))
 
 
 def test_less_friction_under_the_block_is_still_a_straight_push(tmp_path: Path) -> None:
