@@ -30,10 +30,10 @@ _FREE = int(mujoco.mjtJoint.mjJNT_FREE)
 QPOS_SIZE = {_SLIDE: 1, _HINGE: 1, _BALL: 4, _FREE: 7}
 DOF_SIZE = {_SLIDE: 1, _HINGE: 1, _BALL: 3, _FREE: 6}
 _SOLREF = (0.004, 1.0)  # stiff contacts: a time constant of four steps, critically damped
-# the table under a planar object: soft enough that a sliding block does not chatter on
-# it (at the stiff contacts' 4 ms its load swings to zero and back at 1 cm/s)
+# the table under a planar object: soft enough that a sliding block does not hop on it,
+# as it does at the stiff contacts' 4 ms
 _SUPPORT_SOLREF = (0.04, 1.0)
-_SETTLE_STEPS = 400  # steps the object is left to rest on that table before a replay
+_SETTLE_STEPS = 400  # steps the object settles alone on that table to find its sink
 _GRAVITY = 9.81  # [m/s^2]
 _FOOT = INSET  # radius of the spheres the object rests on [m]: inside the box's edges
 _NOSLIP = 20  # no-slip iterations per step
