@@ -48,7 +48,7 @@ if __name__ == "__main__":
     first, second = sys.argv[1], sys.argv[2]
     benches = trials(first), trials(second)
     same, differ, cut = compare(*benches)
-    commits = {t[min(t)].get("commit") for t in benches}
-    print(f"{first} against {second} (commits {', '.join(map(str, sorted(commits)))}):")
+    commits = [str(t[min(t)].get("commit")) for t in benches]  # in the order named
+    print(f"{first} against {second} (commits {', '.join(commits)}):")
     print(f"  {len(same)} seeds the same trees, {len(differ)} different: {differ}")
     print(f"  {len(cut)} cut by a time limit in either: {cut}")
