@@ -418,6 +418,13 @@ class Geometry:
         mujoco.mj_jac(self.model, self.data, out, None, point, body)
         return out
 
+    def rotation_jacobian(self, body: int, out: np.ndarray | None = None) -> np.ndarray:
+        """Rotational Jacobian (3, nv) of `body`: its angular velocity in the world."""
+        if out is None:
+            out = np.zeros((3, self.model.nv))
+        mujoco.mj_jacBody(self.model, self.data, None, out, body)
+        return out
+
     def gradient(self, i: int) -> np.ndarray:
         """Gradient of phi_i in tangent coordinates, (nv,): n^T (J(b2, p2) - J(b1, p1))."""
         p1, p2, n = self.witness(i)

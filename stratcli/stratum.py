@@ -41,7 +41,9 @@ def stack_rows(
     A contact without an anchor gives one row phi_i - offset (holding the contact at a tiny
     gap keeps its witness points apart and so its normal defined). A sticking contact with
     an anchor gives three rows pinning its recorded points together instead: they imply
-    phi_i, so adding the phi row too would break LICQ.
+    phi_i, so adding the phi row too would break LICQ. Two pins between the same rigid
+    bodies drop a repeated row and add one holding their turn about the line between
+    them (`_rigid_pins`, `_roll_rows`).
     """
     pinned = {a.pair: a for a in anchors}
     k = sum(3 if i in pinned else 1 for i in active)
@@ -60,7 +62,9 @@ def stack_rows(
             h[r : r + 3], J[r : r + 3] = w1 - w2, J1 - J2
             r += 3
     if len(parts) > 1:
-        h, J = _rigid_pins(geo, active, parts, h, J)
+        h, J, partners = _rigid_pins(geo, active, parts, h, J)
+        if partners:
+            h, J = _roll_rows(geo, parts, partners, cols, h, J)
     if pinned:
         # a pin row that no free coordinate can change (the normal to a planar task's
         # plane) is constant: dropping it keeps J_A full rank
@@ -88,11 +92,12 @@ def _rigid_pins(
     parts: dict[int, _PinParts],
     h: np.ndarray,
     J: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, list[tuple[int, int]]]:
     """The rows with each pin's rows along the lines to earlier pins dropped where no
     column changes the length of that line on either body: two pins between the same two
     rigid bodies (an open gripper's fingertips on one face) fix that length already, so
-    its row repeats the others and would break LICQ."""
+    its row repeats the others and would break LICQ. Also returns the pairs of pins whose
+    line was dropped (earlier pin first)."""
     starts: dict[int, int] = {}
     r = 0
     for i in active:
@@ -101,7 +106,8 @@ def _rigid_pins(
     keep_h: list[np.ndarray] = []
     keep_J: list[np.ndarray] = []
     # (object body, robot point, object point, their Jacobians) of the pins so far
-    seen: list[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+    seen: list[tuple[int, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+    partners: list[tuple[int, int]] = []
     for i in active:
         r = starts[i]
         if i not in parts:
@@ -111,7 +117,7 @@ def _rigid_pins(
         w1, w2, J1, J2 = parts[i]
         b2 = int(geo.body2[i])
         lines = []
-        for body, v1, v2, K1, K2 in seen:
+        for k, body, v1, v2, K1, K2 in seen:
             d1, d2 = w1 - v1, w2 - v2
             l1, l2 = float(np.sqrt(d1 @ d1)), float(np.sqrt(d2 @ d2))
             if body != b2 or min(l1, l2) < 1e-6:
@@ -123,14 +129,48 @@ def _rigid_pins(
                 and np.abs((d2 / l2) @ (J2 - K2)).max() < scale
             ):
                 lines.append(d2 / l2)
-        seen.append((b2, w1, w2, J1, J2))
+                partners.append((k, i))
+        seen.append((i, b2, w1, w2, J1, J2))
         E = np.eye(3)
         if lines:
             u, sv, _ = np.linalg.svd(np.array(lines).T)
             E = u[:, int(np.sum(sv > 1e-6)) :].T  # the directions no earlier pin fixes
         keep_h.append(E @ h[r : r + 3])
         keep_J.append(E @ J[r : r + 3])
-    return np.concatenate(keep_h), np.vstack(keep_J)
+    return np.concatenate(keep_h), np.vstack(keep_J), partners
+
+
+def _roll_rows(
+    geo: Geometry,
+    parts: dict[int, _PinParts],
+    partners: list[tuple[int, int]],
+    cols: np.ndarray,
+    h: np.ndarray,
+    J: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The rows with one more for each rigid group of exactly two pins: their points fix
+    every relative motion of the two bodies but the turn about the line through them,
+    where a flat pad rolls on the face and one fingertip sinks as the other lifts, so
+    that turn is held (its residual 0: the row keeps the relative orientation each
+    projection step starts from). A row no column moves (a planar task's turn about a
+    level line) is left out; a group of three pins or more is fixed already."""
+    degree: dict[int, int] = {}
+    for a, b in partners:
+        degree[a] = degree.get(a, 0) + 1
+        degree[b] = degree.get(b, 0) + 1
+    rows: list[np.ndarray] = []
+    for a, b in partners:
+        if degree[a] != 1 or degree[b] != 1:
+            continue
+        line = parts[a][0] - parts[b][0]
+        u = line / float(np.sqrt(line @ line))
+        w = geo.rotation_jacobian(int(geo.body1[a])) - geo.rotation_jacobian(int(geo.body2[a]))
+        row = u @ w[:, cols]
+        if np.abs(row).max() > 1e-12:
+            rows.append(row)
+    if not rows:
+        return h, J
+    return np.concatenate([h, np.zeros(len(rows))]), np.vstack([J, *rows])
 
 
 def pin_rows(geo: Geometry, anchor: Anchor, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -116,3 +116,62 @@ def test_an_approach_under_quasistatic_mechanics_keeps_half_the_standoff_from_th
     assert min(gaps) >= 0.5 * fork.cfg.standoff - fork.contact_tol
     # and the gap was at stake: the target itself is nearer
     assert min(fork.gaps(target)[:2]) < 0.5 * fork.cfg.standoff
+
+
+@pytest.fixture(scope="module")
+def fingertips() -> StratifiedSpace:
+    return StratifiedSpace(load_scene(TASKS / "tblock_two_finger.yaml"))
+
+
+def test_two_pins_of_the_franka_fingertips_also_hold_their_roll(
+    fingertips: StratifiedSpace,
+) -> None:
+    """The open gripper's two fingertips pinned to the T: 5 pin rows leave the hand free
+    to turn about the line through the pins; a sixth row holds that turn, full rank, and
+    its Jacobian is the relative angular velocity along that line (finite differences of
+    the two bodies' orientations)."""
+    from scipy.spatial.transform import Rotation
+
+    space = fingertips
+    q0 = space.start_q.copy()
+    space.proj.evaluate(q0)
+    active = (0, 1)
+    anchors = space.proj.record_anchors(set(active), ())
+    geo = space.proj.geo
+    cols = space.all_cols  # the arm's and the block's: the locked fingers' are not free
+    rows = stack_rows(geo, active, anchors, cols, space.offset)
+    assert rows.J.shape[0] == 6
+    assert licq_rank(rows.J) == 6
+    finger = int(geo.body1[0])
+    block = int(geo.body2[0])
+    d = geo.data
+
+    def frames() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        a = geo.to_world(finger, anchors[0].local1)
+        b = geo.to_world(int(geo.body1[1]), anchors[1].local1)
+        return d.xmat[finger].reshape(3, 3).copy(), d.xmat[block].reshape(3, 3).copy(), a - b
+
+    space.proj.evaluate(q0)
+    R0f, R0b, line = frames()
+    u = line / np.linalg.norm(line)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        dq = np.zeros(space.model.nv)
+        dq[cols] = rng.normal(size=len(cols)) * 1e-6
+        q1 = geo.integrate(q0, dq)
+        space.proj.evaluate(q1)
+        h1 = stack_rows(geo, active, anchors, cols, space.offset).h
+        np.testing.assert_allclose((h1 - rows.h)[:5], rows.J[:5] @ dq[cols], atol=1e-10)
+        R1f, R1b, _ = frames()
+        turn = Rotation.from_matrix(R1f @ R0f.T).as_rotvec()
+        turn -= Rotation.from_matrix(R1b @ R0b.T).as_rotvec()
+        assert abs(float(u @ turn) - float(rows.J[5] @ dq[cols])) < 1e-11
+    space.proj.evaluate(q0)
+
+
+def test_a_planar_fork_has_no_roll_to_hold(fork: StratifiedSpace) -> None:
+    st = pinned(fork)
+    fork.proj.evaluate(st.q)
+    cols = np.arange(fork.model.nv)
+    rows = stack_rows(fork.proj.geo, st.active, st.anchors, cols, fork.offset)
+    assert rows.J.shape[0] == 3 and not np.any(rows.h[3:])
