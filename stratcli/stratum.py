@@ -105,7 +105,7 @@ def _rigid_pins(
         r += 3 if i in parts else 1
     keep_h: list[np.ndarray] = []
     keep_J: list[np.ndarray] = []
-    # (object body, robot point, object point, their Jacobians) of the pins so far
+    # (pin, object body, robot point, object point, their Jacobians) of the pins so far
     seen: list[tuple[int, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
     partners: list[tuple[int, int]] = []
     for i in active:
