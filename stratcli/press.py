@@ -16,6 +16,8 @@ cone or carry a kept-face contact onto another face, keeps the search's configur
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from stratcli.cone import Cones
@@ -25,7 +27,10 @@ from stratcli.stratum import anchor_gap
 from stratcli.topology import Topology
 from stratcli.tree import Anchor, State, Waypoint
 
-__all__ = ["Press"]
+__all__ = ["Press", "press_label"]
+
+# `RigidContacts.partners`: a pair and the sticking contacts among others of its rigid body
+Partners = Callable[[int, tuple[int, ...]], tuple[int, ...]]
 
 # how far apart a moved anchor's points may be where its run is left unpressed [contact
 # tolerances]: `strat check` allows one
@@ -41,12 +46,21 @@ class Press:
         cones: the space's cone test (a pressed step must stay in its contacts' cones).
         faces: the faces held contacts keep (a pressed one stays on them).
         depth: how far a held contact's gap goes below zero [m]; 0 leaves paths alone.
+        partners: `RigidContacts.partners` (the sticking contacts of one rigid robot body
+            as a given one's), for a make's waypoints short of some of them; None: none.
     """
 
     def __init__(
-        self, topo: Topology, proj: Projector, cones: Cones, faces: KeptFaces, depth: float
+        self,
+        topo: Topology,
+        proj: Projector,
+        cones: Cones,
+        faces: KeptFaces,
+        depth: float,
+        partners: Partners | None = None,
     ):
         self.depth = depth
+        self.partners = partners
         self.proj = proj
         self.cones = cones
         self.faces = faces
@@ -70,8 +84,12 @@ class Press:
             return path
         moved = self._anchors(path)
         runs = _runs(path)
-        keys = [{_key(a) for a in path[lo].state.anchors} for lo, _hi in runs]
-        pressed = [self._run(path[lo:hi], moved) for lo, hi in runs]
+        # a make's waypoints short of all its contacts go with the run the make ends in
+        labels = [press_label(path, runs, r, self.partners) for r in range(len(runs))]
+        keys = [{_key(a) for a in st.anchors} for st in labels]
+        pressed = [
+            self._press_run(path[lo:hi], moved, labels[r]) for r, (lo, hi) in enumerate(runs)
+        ]
         start = 0  # the steps before this one are clear
         while True:
             out: list[Waypoint] = []
@@ -84,7 +102,7 @@ class Press:
                     del moved[k]
                 for r, (lo, hi) in enumerate(runs):
                     if keys[r] & stuck:
-                        pressed[r] = self._run(path[lo:hi], moved)
+                        pressed[r] = self._press_run(path[lo:hi], moved, labels[r])
                 start = 0
                 continue
             bad = self._crossed(out, start, path)
@@ -116,12 +134,25 @@ class Press:
                          if a is not a0 and anchor_gap(self.geo, a) > slack)  # fmt: skip
         return [Waypoint(State(w.state.q, st.active, anchors, w.state.faces), w.move) for w in run]
 
-    def _run(
-        self, run: list[Waypoint], moved: dict[tuple[int, bytes, bytes], Anchor]
+    def _press_run(
+        self, run: list[Waypoint], moved: dict[tuple[int, bytes, bytes], Anchor], label: State
     ) -> list[Waypoint] | None:
-        """A run of one label pressed in, or None (nothing held to press, or a waypoint
-        that will not go)."""
-        st = run[0].state
+        """`_run` under `label`, or where that will not go and `label` is not the run's
+        own, under its own."""
+        out = self._run(run, moved, label)
+        if out is None and label is not run[0].state:
+            out = self._run(run, moved)
+        return out
+
+    def _run(
+        self,
+        run: list[Waypoint],
+        moved: dict[tuple[int, bytes, bytes], Anchor],
+        label: State | None = None,
+    ) -> list[Waypoint] | None:
+        """A run pressed in under `label`'s active set and anchors (by default its own),
+        or None (nothing held to press, or a waypoint that will not go)."""
+        st = run[0].state if label is None else label
         if not any(self.robot_pair[i] and self.object_side[i] for i in st.active):
             return None
         anchors = tuple(moved.get(_key(a), a) for a in st.anchors)
@@ -204,6 +235,32 @@ class Press:
                 local1 = geo.to_local(b1, geo.to_world(b1, a.local1) - by * n)
                 moved[k] = Anchor(a.pair, local1, a.local2)
         return moved
+
+
+def press_label(
+    path: list[Waypoint], runs: list[tuple[int, int]], r: int, partners: Partners | None
+) -> State:
+    """The label run r is pressed under: its own, or, for a make's waypoints short of
+    some of its contacts (one fingertip of a rigid pair closed a waypoint before the
+    other), the label of the run the make goes on into, where every contact that run
+    adds is a `partners` of one this run holds. Pressed alone, the one closed contact's
+    moved anchor lies past `_ANCHOR_SLACK` from it and is dropped for its whole leaf,
+    and the push that follows runs with that contact unpressed: in physics the other
+    pushes alone and turns the object (docs/experiments/2026-12-24-fingertips-on-the-sides.md).
+    Contacts of other bodies made one after the other (a hand's fingers) keep their own."""
+    lo, hi = runs[r]
+    st = path[lo].state
+    if partners is None or r + 1 == len(runs) or any(wp.move != "make" for wp in path[lo:hi]):
+        return st
+    nxt = path[runs[r + 1][0]]
+    added = tuple(sorted(set(nxt.state.active) - set(st.active)))
+    if nxt.move != "make" or not added or not set(st.active) < set(nxt.state.active):
+        return st
+    if not all(any(a in partners(p, added) for p in st.active) for a in added):
+        return st
+    if not {_key(a) for a in st.anchors} <= {_key(a) for a in nxt.state.anchors}:
+        return st
+    return nxt.state
 
 
 def _runs(path: list[Waypoint]) -> list[tuple[int, int]]:

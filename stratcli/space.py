@@ -140,7 +140,7 @@ class StratifiedSpace:
         self.cones = Cones(topo, metric, self.proj, scene)
         # a simulated push's robot path is the one physics ran: it is not pressed after
         depth = 0.0 if cfg.mechanics == "simulated" else cfg.press * cfg.contact_tol
-        self.press = Press(topo, self.proj, self.cones, self.faces, depth)
+        self.press = Press(topo, self.proj, self.cones, self.faces, depth, self.rigid.partners)
         self.step_clear = self.press.clear
         self.push_alignment = self.cones.push_alignment
         self.rollout = _rollout(scene) if cfg.mechanics == "simulated" else None

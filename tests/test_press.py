@@ -14,9 +14,11 @@ import yaml
 from stratcli.check import check_plan
 from stratcli.plan import load_plan
 from stratcli.planner import Planner
+from stratcli.press import press_label
 from stratcli.scene import load_scene
 from stratcli.solve import plan_task
 from stratcli.space import StratifiedSpace
+from stratcli.tree import Anchor, State, Waypoint
 from tests.markers import needs_menagerie
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
@@ -137,3 +139,38 @@ def test_the_press_checks_its_own_steps_and_not_the_searchs(tmp_path: Path) -> N
     assert changed, "the plan holds contacts to press"
     assert len(changed) < len(path) - 1, "and steps the search made"
     assert {(id(a), id(b)) for a, b in checked} == {(id(out[k]), id(out[k + 1])) for k in changed}
+
+
+def _wp(active: tuple[int, ...], pins: tuple[int, ...], move: str) -> Waypoint:
+    anchors = tuple(Anchor(p, np.full(3, p, float), np.full(3, -p, float)) for p in pins)
+    return Waypoint(State(np.zeros(3), active, anchors, ()), move)
+
+
+def _fingertips(pair: int, among: tuple[int, ...]) -> tuple[int, ...]:
+    """Pairs 0 and 1 are one rigid body's (an open gripper's fingertips), 2 another's."""
+    return (pair,) + tuple(k for k in among if k != pair and {pair, k} <= {0, 1})
+
+
+def test_a_make_short_of_its_rigid_partner_is_pressed_with_the_run_it_goes_on_into() -> None:
+    """A make that closes one fingertip a waypoint before the other: that waypoint is
+    pressed under the label of the run it goes on into (both held), so that the first
+    fingertip's moved anchor does not lie off it there and get dropped for the push. A
+    run that is no make's, whose next run adds a contact of another body, or holds
+    another pin, keeps its own."""
+    free, one, both = _wp((), (), "free"), _wp((1,), (1,), "make"), _wp((0, 1), (0, 1), "make")
+    push = _wp((0, 1), (0, 1), "within")
+    path = [free, one, both, push]
+    runs = [(0, 1), (1, 2), (2, 4)]
+    assert press_label(path, runs, 1, _fingertips) is both.state
+    assert press_label(path, runs, 1, None) is one.state  # no rigid bodies known
+    assert press_label(path, runs, 0, _fingertips) is free.state  # a free move is no make
+    assert press_label(path, runs, 2, _fingertips) is both.state  # the last run: its own
+    # a one-contact run the search reached by a slide, not a make: its own
+    slid = [free, _wp((1,), (1,), "within"), both, push]
+    assert press_label(slid, runs, 1, _fingertips) is slid[1].state
+    # the next make closes another body's contact (a second finger made after the first)
+    other_body = [free, one, _wp((1, 2), (1, 2), "make"), push]
+    assert press_label(other_body, runs, 1, _fingertips) is one.state
+    # the next run holds another pin of the same pair (a new leaf): its own
+    other_pin = [free, one, _wp((0, 1), (0, 2), "make"), push]
+    assert press_label(other_pin, runs, 1, _fingertips) is one.state
