@@ -148,6 +148,8 @@ class Moves:
             if P is None:
                 return Segment(tuple(wps), "licq")
             d = P @ (winv * g)  # steepest ascent of the gaps within the remaining stratum
+            if len(grads) > 1:
+                d = _each_rising(P, winv, np.array(grads), d)
             rate = min(float(gp @ d) for gp in grads)
             if rate <= 1e-12:
                 return Segment(tuple(wps), "stuck")
@@ -246,3 +248,17 @@ class Moves:
         _p1, _p2, n = self.geo.witness(pair)
         rows = np.linalg.svd(n[None, :])[2][1:] @ J  # two unit vectors across the normal
         return rows[np.abs(rows).max(axis=1) > 1e-9 * max(1.0, float(np.abs(J).max()))]
+
+
+def _each_rising(P: np.ndarray, winv: np.ndarray, G: np.ndarray, d_sum: np.ndarray) -> np.ndarray:
+    """The least W-norm direction within the stratum's tangent space (projector `P`) that
+    opens every gap of `G` (k, c) at one rate, or `d_sum` where no direction does so
+    well conditioned. The ascent of the gaps' sum opens one while it closes another
+    where the two contacts' normals differ (a fingertip on a side, its partner on an
+    edge), and such a break never started
+    (docs/experiments/2026-12-24-fingertips-on-the-sides.md)."""
+    M = P @ (winv[:, None] * G.T)  # (c, k): each gap's own ascent in the tangent space
+    H = G @ M
+    if np.linalg.cond(H) > 1e8:
+        return d_sum
+    return M @ np.linalg.solve(H, np.ones(len(G)))

@@ -175,3 +175,25 @@ def test_a_planar_fork_has_no_roll_to_hold(fork: StratifiedSpace) -> None:
     cols = np.arange(fork.model.nv)
     rows = stack_rows(fork.proj.geo, st.active, st.anchors, cols, fork.offset)
     assert rows.J.shape[0] == 3 and not np.any(rows.h[3:])
+
+
+def test_a_break_of_two_contacts_opens_each_gap_not_their_sum() -> None:
+    """Two gaps whose gradients disagree (a fingertip on a side, its partner on an edge):
+    the ascent of their sum closes the first; the break's direction opens both at one rate.
+    Gradients that oppose each other have no such direction: the sum's is kept."""
+    from stratcli.moves import _each_rising
+
+    P, winv = np.eye(2), np.array([1.0, 4.0])
+    G = np.array([[1.0, 0.0], [-2.0, 0.1]])
+    d_sum = P @ (winv * G.sum(axis=0))
+    assert float(G[0] @ d_sum) < 0.0  # the sum's ascent closes the first gap
+    d = _each_rising(P, winv, G, d_sum)
+    np.testing.assert_allclose(G @ d, [1.0, 1.0], atol=1e-12)
+    # within a stratum's tangent space (here: the second coordinate held), still one rate
+    P1 = np.diag([1.0, 0.0])
+    G1 = np.array([[1.0, 0.3], [2.0, -1.0]])
+    d1 = _each_rising(P1, winv, G1[:1], P1 @ (winv * G1[0]))
+    assert d1[1] == 0.0 and float(G1[0] @ d1) == pytest.approx(1.0)
+    opposed = np.array([[1.0, 0.0], [-1.0, 0.0]])
+    d_opp = P @ (winv * opposed.sum(axis=0))
+    assert _each_rising(P, winv, opposed, d_opp) is d_opp
