@@ -215,26 +215,75 @@ class Press:
             phi = self.proj.evaluate(st.q)
             for a in pinned:
                 gaps.setdefault(_key(a), []).append((float(phi[a.pair]), a, st.q))
-        geo = self.geo
         floor = 0.45 * self.proj.contact_tol
-        moved = {}
+        depth: dict[tuple[int, bytes, bytes], tuple[float, Anchor, np.ndarray]] = {}
         for k, seen in gaps.items():
             values = np.array([g for g, _a, _q in seen])
             by = min(float(np.median(values)) + self.depth, float(values.min()) + floor)
-            if by <= 0.0:
-                continue
             _gap, a, q = seen[int(np.argmin(np.abs(values - np.median(values))))]
+            depth[k] = (by, a, q)
+        moved = {}
+        done: set[tuple[int, bytes, bytes]] = set()
+        for group in self._rigid_groups(path):
+            # pins of one rigid body move by one world vector, along their mean normal
+            # and no further than the least of them may go: moved each along its own
+            # normal, two pins' points no longer lay as far apart as the body holds its
+            # points, and the press left them 1.25 mm apart on the T's edge
+            done |= set(group)
+            self.proj.evaluate(depth[group[0]][2])
+            M = np.array([self._inward(depth[k][1].pair) for k in group])
+            mean = M.sum(axis=0)
+            mean /= max(float(np.linalg.norm(mean)), 1e-12)
+            along = M @ mean
+            if float(along.min()) < 0.5:  # normals too far apart to press by one move
+                continue
+            t = min(depth[k][0] / c for k, c in zip(group, along, strict=True))
+            if t <= 0.0:
+                continue
+            for k in group:
+                moved[k] = self._moved(depth[k][1], t * mean)
+        for k, (by, a, q) in depth.items():
+            if k in done or by <= 0.0:
+                continue
             self.proj.evaluate(q)
-            _p1, _p2, n = geo.witness(a.pair)  # from body1 into body2
-            if int(self.object_side[a.pair]) == 2:
-                b2 = int(geo.body2[a.pair])
-                local2 = geo.to_local(b2, geo.to_world(b2, a.local2) + by * n)
-                moved[k] = Anchor(a.pair, a.local1, local2)
-            else:
-                b1 = int(geo.body1[a.pair])
-                local1 = geo.to_local(b1, geo.to_world(b1, a.local1) - by * n)
-                moved[k] = Anchor(a.pair, local1, a.local2)
+            moved[k] = self._moved(a, by * self._inward(a.pair))
         return moved
+
+    def _inward(self, pair: int) -> np.ndarray:
+        """The unit normal into the object at a pair's witness points (current state)."""
+        n = self.geo.witness(pair)[2]  # from body1 into body2
+        return n if int(self.object_side[pair]) == 2 else -n
+
+    def _moved(self, a: Anchor, v: np.ndarray) -> Anchor:
+        """The anchor with its object point moved by the world vector v (current state)."""
+        geo = self.geo
+        if int(self.object_side[a.pair]) == 2:
+            b2 = int(geo.body2[a.pair])
+            return Anchor(a.pair, a.local1, geo.to_local(b2, geo.to_world(b2, a.local2) + v))
+        b1 = int(geo.body1[a.pair])
+        return Anchor(a.pair, geo.to_local(b1, geo.to_world(b1, a.local1) + v), a.local2)
+
+    def _rigid_groups(self, path: list[Waypoint]) -> list[tuple[tuple[int, bytes, bytes], ...]]:
+        """The robot-object anchors held together in some waypoint whose pairs are
+        `partners` (one rigid robot body's), each group once, in path order."""
+        if self.partners is None:
+            return []
+        groups: list[tuple[tuple[int, bytes, bytes], ...]] = []
+        seen: set[tuple[int, bytes, bytes]] = set()
+        for wp in path:
+            pinned = [
+                a for a in wp.state.anchors if self.robot_pair[a.pair] and self.object_side[a.pair]
+            ]
+            for a in pinned:
+                if _key(a) in seen:
+                    continue
+                others = tuple(b.pair for b in pinned if b is not a)
+                mates = set(self.partners(a.pair, others)) - {a.pair}
+                group = tuple(_key(b) for b in pinned if b is a or b.pair in mates)
+                if len(group) > 1 and not seen & set(group):
+                    groups.append(group)
+                    seen |= set(group)
+        return groups
 
 
 def press_label(

@@ -13,7 +13,7 @@ import pytest
 from stratcli.scene import load_scene
 from stratcli.space import StratifiedSpace
 from stratcli.stratum import licq_rank, stack_rows
-from stratcli.tree import State
+from stratcli.tree import State, Waypoint
 
 TASKS = Path(__file__).resolve().parent.parent / "tasks" / "ablation"
 
@@ -197,3 +197,32 @@ def test_a_break_of_two_contacts_opens_each_gap_not_their_sum() -> None:
     opposed = np.array([[1.0, 0.0], [-1.0, 0.0]])
     d_opp = P @ (winv * opposed.sum(axis=0))
     assert _each_rising(P, winv, opposed, d_opp) is d_opp
+
+
+def test_the_press_moves_the_pins_of_one_rigid_body_by_one_vector(fork: StratifiedSpace) -> None:
+    """The tines pinned 0.9 and 0.1 contact tolerances from the block's face (the fork
+    turned a little): the press moves both anchors' block points into the block by one
+    vector, so they still lie as the tines' points do, and no tine is pressed past the
+    depth the less deep one allows. Each moved along its own normal by its own depth, the
+    two block points would shift 0.8 tolerances against each other, a shift no press
+    could hold with both tines pinned."""
+    tol = fork.contact_tol
+    # tine b (x = +2 cm, along the fork's y) further from the face: a small turn
+    q = pose(fork, fork_x=0.0, fork_y=-0.025 - 0.01 - 0.5 * tol, fork_yaw=math.pi / 2 + 20.0 * tol)
+    fork.proj.evaluate(q)
+    gaps = fork.gaps(q)[:2] / tol
+    assert abs(gaps[0] - gaps[1]) > 0.3  # the two tines at different gaps
+    active = (0, 1)
+    st = State(q, active, fork.proj.record_anchors(set(active), ()))
+    path = [Waypoint(st, "within"), Waypoint(st, "within")]
+    moved = fork.press._anchors(path)
+    geo = fork.proj.geo
+    fork.proj.evaluate(q)
+    a, b = (moved[(x.pair, x.local1.tobytes(), x.local2.tobytes())] for x in st.anchors)
+    block = int(geo.body2[0])
+    robot = [geo.to_world(int(geo.body1[x.pair]), x.local1) for x in (a, b)]
+    obj = [geo.to_world(block, x.local2) for x in (a, b)]
+    np.testing.assert_allclose(obj[1] - obj[0], robot[1] - robot[0], atol=1e-9)
+    shift = obj[0] - robot[0]
+    assert float(np.linalg.norm(shift)) > 0.2 * tol  # moved, into the block
+    assert float(np.linalg.norm(shift)) <= (fork.press.depth + min(gaps) * tol) + 1e-9
