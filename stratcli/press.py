@@ -168,6 +168,11 @@ class Press:
             if not pr.converged or pr.active != st.active or not self.proj.within_limits(pr.q):
                 return None
             self.proj.evaluate(pr.q)
+            # a rigid body's second pin drops its row along the line between the pins, so
+            # a projection can converge with that pin's points apart: `strat check` would
+            # refuse the label (T-block fingertips, seed 7 at 909cf18)
+            if any(anchor_gap(geo, a) > 0.99 * self.proj.contact_tol for a in anchors):
+                return None
             faces = self.faces.kept(out[-1].state.faces if out else wp.state.faces, st.active)
             if faces is None:  # pressed, the contact's point has left the faces it kept
                 return None
