@@ -210,7 +210,8 @@ class Press:
         the object along the contact's normal, so that the leaf's median gap becomes
         `-depth`: a pinned point rolls on a curved fingertip and its gap drifts along the
         leaf, so the move is cut to keep its least gap above the pins' floor (-0.5
-        contact tolerances), and is never outward."""
+        contact tolerances), and is never outward. The pins of one rigid body held
+        together (`_rigid_groups`) move by one vector, along their mean normal."""
         gaps: dict[tuple[int, bytes, bytes], list[tuple[float, Anchor, np.ndarray]]] = {}
         for wp in path:
             st = wp.state
