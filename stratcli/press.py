@@ -169,8 +169,8 @@ class Press:
                 return None
             self.proj.evaluate(pr.q)
             # a rigid body's second pin drops its row along the line between the pins, so
-            # a projection can converge with that pin's points apart: `strat check` would
-            # refuse the label (T-block fingertips, seed 7 at 909cf18)
+            # a projection can converge with that pin's points apart, a label `strat
+            # check` refuses
             if any(anchor_gap(geo, a) > 0.99 * self.proj.contact_tol for a in anchors):
                 return None
             faces = self.faces.kept(out[-1].state.faces if out else wp.state.faces, st.active)
@@ -222,33 +222,33 @@ class Press:
             for a in pinned:
                 gaps.setdefault(_key(a), []).append((float(phi[a.pair]), a, st.q))
         floor = 0.45 * self.proj.contact_tol
-        depth: dict[tuple[int, bytes, bytes], tuple[float, Anchor, np.ndarray]] = {}
+        # per anchor: how far into the object it goes, and the waypoint it is moved at
+        wanted: dict[tuple[int, bytes, bytes], tuple[float, Anchor, np.ndarray]] = {}
         for k, seen in gaps.items():
             values = np.array([g for g, _a, _q in seen])
             by = min(float(np.median(values)) + self.depth, float(values.min()) + floor)
             _gap, a, q = seen[int(np.argmin(np.abs(values - np.median(values))))]
-            depth[k] = (by, a, q)
+            wanted[k] = (by, a, q)
         moved = {}
         done: set[tuple[int, bytes, bytes]] = set()
         for group in self._rigid_groups(path):
             # pins of one rigid body move by one world vector, along their mean normal
             # and no further than the least of them may go: moved each along its own
-            # normal, two pins' points no longer lay as far apart as the body holds its
-            # points, and the press left them 1.25 mm apart on the T's edge
+            # normal, their object points would no longer lie as the body's points do
             done |= set(group)
-            self.proj.evaluate(depth[group[0]][2])
-            M = np.array([self._inward(depth[k][1].pair) for k in group])
+            self.proj.evaluate(wanted[group[0]][2])
+            M = np.array([self._inward(wanted[k][1].pair) for k in group])
             mean = M.sum(axis=0)
             mean /= max(float(np.linalg.norm(mean)), 1e-12)
             along = M @ mean
             if float(along.min()) < 0.5:  # normals too far apart to press by one move
                 continue
-            t = min(depth[k][0] / c for k, c in zip(group, along, strict=True))
+            t = min(wanted[k][0] / c for k, c in zip(group, along, strict=True))
             if t <= 0.0:
                 continue
             for k in group:
-                moved[k] = self._moved(depth[k][1], t * mean)
-        for k, (by, a, q) in depth.items():
+                moved[k] = self._moved(wanted[k][1], t * mean)
+        for k, (by, a, q) in wanted.items():
             if k in done or by <= 0.0:
                 continue
             self.proj.evaluate(q)
