@@ -10,6 +10,7 @@ geoms for `mj_geomDistance`, `mj_comPos` fills `cdof` for `mj_jac`), and nothing
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from collections.abc import Sequence
 
 import mujoco
@@ -54,6 +55,95 @@ def touch_normal(
     d.geom_xpos[g1] = saved
     nrm = float(np.linalg.norm(grad))
     return -grad / nrm if nrm > 0 else np.array([0.0, 0.0, 1.0])
+
+
+_MEMO_BYTES = 64 * 2**20  # the memory a `Geometry`'s memo of past evaluations may take [bytes]
+
+
+class _Memo:
+    """`Geometry`'s results of configurations it evaluated before, by qpos bytes, the
+    latest used last and the least recently used dropped beyond `_MEMO_BYTES`: phi_gp,
+    phi, the queried geom pairs and their witness points, all that an evaluation leaves
+    that anything reads (the witness points of pairs not queried are never read), so a
+    hit restores exactly what a fresh evaluation would."""
+
+    def __init__(self, entry_bytes: int):
+        self.size = max(16, _MEMO_BYTES // entry_bytes)
+        self.entries: OrderedDict[bytes, tuple[np.ndarray, ...]] = OrderedDict()
+
+    def keep(
+        self, key: bytes, phi_gp: np.ndarray, phi: np.ndarray, near: np.ndarray, fromto: np.ndarray
+    ) -> None:
+        """Copies of an evaluation's results at `key` (`near`: the geom pairs queried)."""
+        self.entries[key] = (phi_gp.copy(), phi.copy(), near, fromto.take(near, axis=0))
+        if len(self.entries) > self.size:
+            self.entries.popitem(last=False)
+
+    def restore(
+        self,
+        key: bytes,
+        phi_gp: np.ndarray,
+        phi: np.ndarray,
+        queried: np.ndarray,
+        fromto: np.ndarray,
+    ) -> bool:
+        """Write the results kept at `key` into the arrays given; False if none are kept."""
+        hit = self.entries.get(key)
+        if hit is None:
+            return False
+        self.entries.move_to_end(key)
+        phi_gp[:], phi[:] = hit[0], hit[1]
+        queried[:] = False
+        queried[hit[2]] = True
+        fromto[hit[2]] = hit[3]
+        return True
+
+
+def _side_spheres(
+    m: mujoco.MjModel, pairs: Sequence[PairSpec]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One sphere per side of each pair, around its geoms in their body's frame: each
+    sphere's body, centre and radius, and each pair's two spheres.
+
+    A body pair whose spheres are farther apart than its cut-off is not looked at geom
+    pair by geom pair (the cube's hand: 1692 geom pairs in 123 body pairs, most of
+    them centimetres apart). A side whose geoms lie on several bodies, or include a
+    plane or a height field, has no sphere (an infinite radius: never culled).
+    """
+    index: dict[tuple[int, ...], int] = {}
+    body: list[int] = []
+    center: list[np.ndarray] = []
+    radius: list[float] = []
+    side = np.zeros((len(pairs), 2), dtype=np.intp)
+    for i, pair in enumerate(pairs):
+        for j, ids in enumerate((pair.geom_ids1, pair.geom_ids2)):
+            key = tuple(ids)
+            if key not in index:
+                index[key] = len(body)
+                g = list(ids)
+                owners = {int(b) for b in m.geom_bodyid[g]}
+                types = m.geom_type[g]
+                rb = m.geom_rbound[g]
+                bounded = (
+                    len(owners) == 1
+                    and bool(np.all(rb > 0))
+                    and not np.any((types == _PLANE) | (types == _HFIELD))
+                )
+                pos = m.geom_pos[g] if g else np.zeros((1, 3))
+                c = pos.mean(axis=0)
+                body.append(owners.pop() if bounded else 0)
+                center.append(c)
+                radius.append(
+                    float(np.max(np.linalg.norm(pos - c, axis=1) + rb)) if bounded else np.inf
+                )
+            side[i, j] = index[key]
+    return (
+        np.array(body, dtype=np.intp),
+        np.array(center).reshape(-1, 3),
+        np.array(radius),
+        side[:, 0].copy(),
+        side[:, 1].copy(),
+    )
 
 
 class Geometry:
@@ -134,7 +224,10 @@ class Geometry:
         # bounding body pairs first pays where a body pair has many geom pairs (a hand
         # of boxes: 14 on average); with a few, it costs more numpy calls than it saves
         self._cull = len(g1) >= 4 * max(self.npairs, 1)
-        self._init_spheres(pairs)
+        (self._s_body, self._s_center, self._s_radius, self._side1, self._side2) = _side_spheres(
+            model, pairs
+        )
+        self._s_rsum = self._s_radius[self._side1] + self._s_radius[self._side2]
         # per geom pair with a box: that box's half sizes, the other geom's radius
         self._gp_box_size = model.geom_size[self._box_of]
         self._gp_other_rb = rb[self._other_of]
@@ -161,6 +254,9 @@ class Geometry:
         # the same configuration several times (a step's end, its check, the next step)
         self._qpos: bytes | None = None  # its bytes: comparing them is cheaper than arrays
         self._phi_valid = False
+        # results of configurations evaluated before: a search comes back to its nodes'
+        # configurations again and again
+        self._memo = _Memo(8 * (len(self._g1_list) + self.npairs) + 4096)
 
     def _results(
         self,
@@ -176,48 +272,6 @@ class Geometry:
             np.full(self.npairs, np.inf),
             np.zeros(ngp, dtype=bool),
         )
-
-    def _init_spheres(self, pairs: Sequence[PairSpec]) -> None:
-        """One sphere per side of each pair, around its geoms in their body's frame.
-
-        A body pair whose spheres are farther apart than its cut-off is not looked at geom
-        pair by geom pair (the cube's hand: 1692 geom pairs in 123 body pairs, most of
-        them centimetres apart). A side whose geoms lie on several bodies, or include a
-        plane or a height field, has no sphere (an infinite radius: never culled).
-        """
-        m = self.model
-        index: dict[tuple[int, ...], int] = {}
-        body: list[int] = []
-        center: list[np.ndarray] = []
-        radius: list[float] = []
-        side = np.zeros((len(pairs), 2), dtype=np.intp)
-        for i, pair in enumerate(pairs):
-            for j, ids in enumerate((pair.geom_ids1, pair.geom_ids2)):
-                key = tuple(ids)
-                if key not in index:
-                    index[key] = len(body)
-                    g = list(ids)
-                    owners = {int(b) for b in m.geom_bodyid[g]}
-                    types = m.geom_type[g]
-                    rb = m.geom_rbound[g]
-                    bounded = (
-                        len(owners) == 1
-                        and bool(np.all(rb > 0))
-                        and not np.any((types == _PLANE) | (types == _HFIELD))
-                    )
-                    pos = m.geom_pos[g] if g else np.zeros((1, 3))
-                    c = pos.mean(axis=0)
-                    body.append(owners.pop() if bounded else 0)
-                    center.append(c)
-                    radius.append(
-                        float(np.max(np.linalg.norm(pos - c, axis=1) + rb)) if bounded else np.inf
-                    )
-                side[i, j] = index[key]
-        self._s_body = np.array(body, dtype=np.intp)
-        self._s_center = np.array(center).reshape(-1, 3)
-        self._s_radius = np.array(radius)
-        self._side1, self._side2 = side[:, 0].copy(), side[:, 1].copy()
-        self._s_rsum = self._s_radius[self._side1] + self._s_radius[self._side2]
 
     # ------------------------------------------------------------------ state
     def set_qpos(self, qpos: np.ndarray) -> None:
@@ -248,6 +302,11 @@ class Geometry:
         """
         if self._phi_valid:
             return self.phi
+        key = self._qpos
+        assert key is not None
+        if self._memo.restore(key, self.phi_gp, self.phi, self.queried, self.fromto):
+            self._phi_valid = True
+            return self.phi
         self.evaluations += 1
         m, d = self.model, self.data
         phi_gp = self.phi_gp
@@ -266,6 +325,7 @@ class Geometry:
         if len(phi_gp):
             self.phi[:] = np.minimum.reduceat(phi_gp, self.starts)
         self._phi_valid = True
+        self._memo.keep(key, phi_gp, self.phi, near, self.fromto)
         return self.phi
 
     def _bound_all(self, phi_gp: np.ndarray, xpos: np.ndarray, xmat: np.ndarray) -> np.ndarray:

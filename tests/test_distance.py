@@ -509,6 +509,37 @@ def test_body_pair_bounds_never_exceed_the_distance(clusters: mujoco.MjModel) ->
     assert culled > 100  # most configurations query only some of the 35 geom pairs
 
 
+def test_a_configuration_evaluated_before_is_answered_as_fresh(clusters: mujoco.MjModel) -> None:
+    """The memo of past evaluations answers a configuration met again (not one of the last
+    two) exactly as a fresh geometry evaluates it: phi, the lower bounds of the geom pairs
+    not queried, witness points and gradients, and it does not count as an evaluation."""
+    m = clusters
+    pairs = _cluster_pairs(m)
+    rng = np.random.default_rng(11)
+    qs = []
+    for _ in range(6):
+        qs.append(rng.uniform([-0.1, -0.1, -1.0, -0.1, -1.0], [0.1, 0.1, 1.0, 0.1, 1.0]))
+    geo = Geometry(m, pairs, cutoff=0.05, apart_cutoff=0.02)
+    for q in qs:
+        geo.set_qpos(q)
+        geo.evaluate()
+        geo.gradient(0)  # a witness query may fill in geom pairs beyond the cut-off
+    counted = geo.evaluations
+    for q in qs[:4]:  # each older than the two configurations the geometry keeps
+        fresh = Geometry(m, pairs, cutoff=0.05, apart_cutoff=0.02)
+        fresh.set_qpos(q)
+        want = fresh.evaluate().copy()
+        geo.set_qpos(q)
+        assert np.array_equal(geo.evaluate(), want)
+        assert np.array_equal(geo.phi_gp, fresh.phi_gp)
+        assert np.array_equal(geo.queried, fresh.queried)
+        for i in range(len(pairs)):
+            for a, b in zip(geo.witness(i), fresh.witness(i), strict=True):
+                assert np.array_equal(a, b)
+            assert np.array_equal(geo.gradient(i), fresh.gradient(i))
+    assert geo.evaluations == counted
+
+
 def test_apart_pairs_are_queried_only_within_their_cutoff(clusters: mujoco.MjModel) -> None:
     m = clusters
     pairs = _cluster_pairs(m)

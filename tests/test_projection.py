@@ -398,11 +398,13 @@ def test_advance_without_its_midpoint_leaves_the_check_to_the_caller(
 ) -> None:
     """`midpoint=False` (a step that is projected and refined after, as a move within a
     stratum with contacts held is): only the step's end is evaluated, so the step over
-    the obstacle of the test above is not caught here, and `_refine` refuses it."""
+    the obstacle of the test above is not caught here, and `_refine` refuses it. (The step
+    is a little longer than that test's, so that its end is a configuration the geometry
+    has not evaluated before and does not answer from its memo.)"""
     proj = push.proj
     q = np.array([0.18 - 0.015 - 0.003, 0.0, 0.4, 0.0, 0.0])
     phi = proj.evaluate(q)
-    dq = np.array([0.1, 0.0, 0.0, 0.0, 0.0])
+    dq = np.array([0.11, 0.0, 0.0, 0.0, 0.0])
     n = push.geo.evaluations
     q1, _, reason = proj.advance(q, phi, dq, {0}, midpoint=False)
     assert push.geo.evaluations == n + 1
