@@ -82,19 +82,23 @@ class Cones:
         out = []
         geo = self.geo
         for i in active:
-            side = self.object_side[i]
-            if side == 0:
+            if self.object_side[i] == 0:
                 continue
-            p1, p2, n = geo.witness(i)
-            if side == 2:
-                body, p_o, n_in = int(geo.body2[i]), p2, n  # normal from robot (1) into object (2)
-            else:
-                body, p_o, n_in = int(geo.body1[i]), p1, -n
+            body, p_o, n_in = self.object_contact(i)
             J = geo.point_jacobian(body, p_o)
             com = geo.data.xpos[body].copy()
             Jc = geo.point_jacobian(body, com)
             out.append(ConeRow(i, J, n_in, float(self.cone_cos[i]), Jc, body, p_o))
         return out
+
+    def object_contact(self, i: int) -> tuple[int, np.ndarray, np.ndarray]:
+        """A pair on the object at the current state: the object's body, its witness point
+        there (world) and the unit normal into the object."""
+        geo = self.geo
+        p1, p2, n = geo.witness(i)
+        if self.object_side[i] == 2:
+            return int(geo.body2[i]), p2, n  # the witness normal runs from body 1 into body 2
+        return int(geo.body1[i]), p1, -n
 
     def points(
         self, cone: list[ConeRow]

@@ -257,8 +257,7 @@ class Press:
 
     def _inward(self, pair: int) -> np.ndarray:
         """The unit normal into the object at a pair's witness points (current state)."""
-        n = self.geo.witness(pair)[2]  # from body1 into body2
-        return n if int(self.object_side[pair]) == 2 else -n
+        return self.cones.object_contact(pair)[2]
 
     def _moved(self, a: Anchor, v: np.ndarray) -> Anchor:
         """The anchor with its object point moved by the world vector v (current state)."""
