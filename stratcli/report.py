@@ -398,8 +398,9 @@ def _footnotes(rows: Sequence[Row], results_dir: Path) -> list[str]:
     )
     notes += _summary(
         "Work: median distance evaluations per trial (`evaluations`, the search's "
-        "`Geometry` evaluations not answered from its cache; a seed repeats them exactly "
-        "wherever it runs, so they compare benches without the machine's drift): ",
+        "`Geometry` evaluations not answered from its cache or its memo; a seed repeats "
+        "them exactly wherever it runs, so they compare benches of one version without "
+        "the machine's drift; records before b962fd8 count the memo's hits too): ",
         [f"{r.task} {w:.0f}" for r in rows if (w := evaluations_of(r)) is not None],
     )
     ms = machines(rows)
