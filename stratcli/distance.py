@@ -298,13 +298,15 @@ class Geometry:
         """Signed distance of every pair at the current state [m], (npairs,).
 
         Returns a view that the next call overwrites. A second call at the same
-        configuration returns the same values without querying again.
+        configuration returns the same values without querying again, and a
+        configuration evaluated before is answered from the memo (`_Memo`).
         """
         if self._phi_valid:
             return self.phi
-        key = self._qpos
-        assert key is not None
-        if self._memo.restore(key, self.phi_gp, self.phi, self.queried, self.fromto):
+        key = self._qpos  # None before anything was placed: nothing to look up or keep
+        if key is not None and self._memo.restore(
+            key, self.phi_gp, self.phi, self.queried, self.fromto
+        ):
             self._phi_valid = True
             return self.phi
         self.evaluations += 1
@@ -325,7 +327,8 @@ class Geometry:
         if len(phi_gp):
             self.phi[:] = np.minimum.reduceat(phi_gp, self.starts)
         self._phi_valid = True
-        self._memo.keep(key, phi_gp, self.phi, near, self.fromto)
+        if key is not None:
+            self._memo.keep(key, phi_gp, self.phi, near, self.fromto)
         return self.phi
 
     def _bound_all(self, phi_gp: np.ndarray, xpos: np.ndarray, xmat: np.ndarray) -> np.ndarray:
