@@ -215,7 +215,7 @@ class Press:
         gaps: dict[tuple[int, bytes, bytes], list[tuple[float, Anchor, np.ndarray]]] = {}
         for wp in path:
             st = wp.state
-            pinned = [a for a in st.anchors if self.robot_pair[a.pair] and self.object_side[a.pair]]
+            pinned = self._pinned(st.anchors)
             if not pinned:
                 continue
             phi = self.proj.evaluate(st.q)
@@ -255,6 +255,10 @@ class Press:
             moved[k] = self._moved(a, by * self._inward(a.pair))
         return moved
 
+    def _pinned(self, anchors: tuple[Anchor, ...]) -> list[Anchor]:
+        """The anchors of robot-object pairs (those the press moves)."""
+        return [a for a in anchors if self.robot_pair[a.pair] and self.object_side[a.pair]]
+
     def _inward(self, pair: int) -> np.ndarray:
         """The unit normal into the object at a pair's witness points (current state)."""
         return self.cones.object_contact(pair)[2]
@@ -276,9 +280,7 @@ class Press:
         groups: list[tuple[tuple[int, bytes, bytes], ...]] = []
         seen: set[tuple[int, bytes, bytes]] = set()
         for wp in path:
-            pinned = [
-                a for a in wp.state.anchors if self.robot_pair[a.pair] and self.object_side[a.pair]
-            ]
+            pinned = self._pinned(wp.state.anchors)
             for a in pinned:
                 if _key(a) in seen:
                     continue
