@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import mujoco
 import numpy as np
@@ -27,6 +27,7 @@ GEOM_BOX = _BOX
 JOINT_HINGE = int(mujoco.mjtJoint.mjJNT_HINGE)
 JOINT_SLIDE = int(mujoco.mjtJoint.mjJNT_SLIDE)
 JOINT_BALL = int(mujoco.mjtJoint.mjJNT_BALL)
+_LINEAR_JOINTS = (JOINT_HINGE, JOINT_SLIDE)
 
 
 def kinematics(
@@ -245,6 +246,8 @@ class Geometry:
         self._jac1 = np.zeros((3, nv))
         self._jac2 = np.zeros((3, nv))
         self._sweep_data: mujoco.MjData | None = None  # `geom_gaps_at`'s own, made at first use
+        # every joint a hinge or a slide: a configuration moved by t dq is q + t dq
+        self._linear = bool(np.all(np.isin(model.jnt_type, _LINEAR_JOINTS)))
         self.sweep_queries = 0  # configurations `geom_gaps_at` placed, for profiling
         self.queries = 0  # mj_geomDistance calls, for profiling
         # evaluations not answered from the cache: a search's work, which, unlike its
@@ -419,6 +422,31 @@ class Geometry:
         lower bounds beyond them) [m], on a data of their own: the main state, its results
         and its caches are left as they are, and `evaluations` does not count these."""
         return np.array(self.geom_gaps_list(qpos, gps.tolist()))
+
+    def sweeper(self, q0: np.ndarray, dq: np.ndarray) -> Callable[[float, list[int]], list[float]]:
+        """`geom_gaps_list` at q0 moved by t dq, as a function of t and the geom pairs:
+        a sweep's many small queries along one step, each placing its configuration
+        straight into the sweep's data (hinges and slides: q0 + t dq, the bits
+        `integrate` gives; other joints through it)."""
+        if self._sweep_data is None:
+            self._sweep_data = mujoco.MjData(self.model)
+        m, d = self.model, self._sweep_data
+        g1, g2, cut = self._g1_list, self._g2_list, self._cut_list
+        dist, kin, integrate = mujoco.mj_geomDistance, mujoco.mj_kinematics, mujoco.mj_integratePos
+        qpos = d.qpos
+        linear = self._linear
+
+        def gaps(t: float, gps: list[int]) -> list[float]:
+            if linear:
+                np.add(q0, t * dq, out=qpos)
+            else:
+                qpos[:] = q0
+                integrate(m, qpos, t * dq, 1.0)
+            kin(m, d)
+            self.sweep_queries += 1
+            return [dist(m, d, g1[k], g2[k], cut[k], None) for k in gps]
+
+        return gaps
 
     def geom_gaps_list(self, qpos: np.ndarray, gps: list[int]) -> list[float]:
         """`geom_gaps_at` on a list of geom pairs, as a list (a sweep's few geom pairs

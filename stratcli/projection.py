@@ -461,14 +461,16 @@ def crossings(
         pa, pb, f = phi0[pair], geo.phi_gp[gps], floor[pair]
         keep = 0.5 * (pa + pb - r) <= f
         gps, pair, pa, pb, r, f = gps[keep], pair[keep], pa[keep], pb[keep], r[keep], f[keep]
-        # a piece carries only the geom pairs still in doubt on it; plain floats and
-        # lists: a piece holds a few geom pairs, where numpy's per-call cost dominates
+        # a piece carries only the geom pairs still in doubt on it, as positions into
+        # these lists; plain floats and lists: a piece holds a few geom pairs, where
+        # numpy's per-call cost dominates
         gl, pl, rl, fl = gps.tolist(), pair.tolist(), r.tolist(), f.tolist()
+        gaps = geo.sweeper(q0, dq)
         stack = [(0.0, 1.0, list(range(len(gl))), pa.tolist(), pb.tolist(), 0)]
         while stack:
             a, b, idx, ga, gb, depth = stack.pop()
             w = b - a
-            need = [j for j, k in enumerate(idx) if 0.5 * (ga[j] + gb[j] - rl[k] * w) <= fl[k]]
+            need = [j for j, k in enumerate(idx) if ga[j] + gb[j] - rl[k] * w <= 2.0 * fl[k]]
             if not need:
                 continue
             if len(need) < len(idx):
@@ -480,7 +482,7 @@ def crossings(
                 out[[pl[k] for k in idx]] = True
                 return out
             mid = 0.5 * (a + b)
-            gm = geo.geom_gaps_list(geo.integrate(q0, mid * dq), [gl[k] for k in idx])
+            gm = gaps(mid, [gl[k] for k in idx])
             bad = [pl[k] for g, k in zip(gm, idx, strict=True) if g <= fl[k]]
             if bad:
                 out = none.copy()

@@ -615,3 +615,21 @@ def test_box_faces_of_a_t_share_the_planes_its_boxes_share() -> None:
         faces, np.array([0.1, 0.05, 0.0]), 1e-3
     )
     assert box_faces(m, []) is None
+
+
+def test_a_sweep_places_the_configurations_integrate_gives(
+    arm: Geometry, point_model: mujoco.MjModel
+) -> None:
+    # hinges and slides go by q0 + t dq, a ball joint through mj_integratePos: both must
+    # answer what a query at `integrate(q0, t dq)` answers, to the bit
+    m = point_model
+    point = Geometry(m, [pair_spec(m, "robot", "floor")], cutoff=10.0)
+    rng = np.random.default_rng(3)
+    for geo, scale in ((arm, ARM_SCALE), (point, np.array([0.3, 0.3]))):
+        q0 = random_q(geo.model, rng, scale)
+        dq = rng.uniform(-1.0, 1.0, geo.model.nv) * scale
+        gps = list(range(len(geo.g1)))
+        gaps = geo.sweeper(q0, dq)
+        for t in (0.0, 0.25, 0.5, 0.875, 1.0):
+            assert gaps(t, gps) == geo.geom_gaps_list(geo.integrate(q0, t * dq), gps)
+    assert point._linear and not arm._linear
