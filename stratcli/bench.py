@@ -186,6 +186,7 @@ def _replays(plan_path: Path, *, perturb: bool) -> dict[str, object]:
         "sim_turn_growth": nominal.turn_growth,
         "sim_max_robot_lag": nominal.max_robot_lag,
         "sim_robot_lag_first_off": nominal.robot_lag_first_off,
+        "sim_off_by_motion": nominal.to_dict()["off_by_motion"],
     }
     for name, (support, contact) in PERTURBED.items() if perturb else ():
         replay = simulate_file(plan_path, support_scale=support, contact_scale=contact)

@@ -156,9 +156,11 @@ def simulate(
     a planar object rests on a table plane under gravity, an object on a pivot keeps its
     joint with friction and damping (docs/physics.md). The physics comes from the task's
     `physics:` section. Prints the final position and angle error against the goal,
-    whether they are within its tolerances, and the largest deviation from the plan.
-    Exits 0 when the plan executes, 1 when it does not. --storyboard and --video draw
-    the replay beside the plan (offscreen, as `strat render` does).
+    whether they are within its tolerances, the largest deviation from the plan, and
+    which of the plan's motions took the object off it (pushes by how many contacts, holds
+    still while touching, moves without a touch). Exits 0 when the plan executes, 1 when
+    it does not. --storyboard and --video draw the replay beside the plan (offscreen, as
+    `strat render` does).
     """
     import json
 
@@ -222,6 +224,15 @@ def simulate(
             "first off the plan",
             "never" if first is None else f"waypoint {first} (>1 cm or >5 deg)",
         )
+        if replay.off_by_motion:
+            kinds = sorted(replay.off_by_motion.items(), key=lambda kv: -abs(kv[1][2]))
+            table.add_row(
+                "off the plan by motion",
+                "; ".join(
+                    f"{kind} {da:+.3g} deg, {dp * 1000:+.3g} mm ({n} steps)"
+                    for kind, (n, dp, da) in kinds
+                ),
+            )
         if replay.servoed:
             at = replay.robot_lag_first_off
             table.add_row(

@@ -21,7 +21,15 @@ from stratcli.plan import PairRecord, Plan, load_plan, plan_model_path
 from stratcli.task import Physics, load_task
 from stratcli.turn_growth import turn_growth
 
-__all__ = ["Replay", "Traced", "physics_of", "simulate_plan", "simulate_file", "trace_file"]
+__all__ = [
+    "Replay",
+    "Traced",
+    "motion_of",
+    "physics_of",
+    "simulate_plan",
+    "simulate_file",
+    "trace_file",
+]
 
 
 @dataclass(frozen=True)
@@ -60,6 +68,11 @@ class Replay:
         robot_lag_first_off: The robot's distance from its path at `first_off_waypoint`
             [m]: small there, the object left a robot that followed the plan; None when
             the object never left it.
+        off_by_motion: Where the object left the plan, by the kind of step the plan took
+            (`motion_of`: "pushed, k contacts", "held still" or "untouched"): per kind, the
+            steps and how much they changed the object's distance [m] and angle [deg]
+            from the plan's pose, summed; over every kind the sums are the deviation at
+            the last waypoint.
     """
 
     executes: bool
@@ -82,6 +95,7 @@ class Replay:
     max_robot_lag: float = 0.0
     robot_lag_waypoint: int = 0
     robot_lag_first_off: float | None = None
+    off_by_motion: dict[str, tuple[int, float, float]] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, object]:
         """A JSON-ready mapping of every field."""
@@ -106,6 +120,10 @@ class Replay:
             "max_robot_lag": self.max_robot_lag,
             "robot_lag_waypoint": self.robot_lag_waypoint,
             "robot_lag_first_off": self.robot_lag_first_off,
+            "off_by_motion": {
+                kind: {"steps": n, "position": dp, "angle_deg": da}
+                for kind, (n, dp, da) in self.off_by_motion.items()
+            },
         }
 
 
@@ -210,6 +228,17 @@ def simulate_plan(plan: Plan, model_path: Path, physics: Physics) -> Replay:
 # --- internals ------------------------------------------------------------------------------
 
 
+def motion_of(plan: Plan, k: int, moves: bool) -> str:
+    """The kind of the plan's step into waypoint k: "pushed, n contacts" where it moves
+    the object (n: the contacts held at both its ends), "held still" where it keeps the
+    object still while touching it (makes, breaks, slides), else "untouched"."""
+    a, b = plan.waypoints[k - 1].active, plan.waypoints[k].active
+    if moves:
+        n = len(set(a) & set(b))
+        return f"pushed, {n} contact{'' if n == 1 else 's'}"
+    return "held still" if a or b else "untouched"
+
+
 def _quat_angle_deg(a: np.ndarray, b: np.ndarray) -> float:
     c = min(1.0, abs(float(a @ b)) / (float(np.linalg.norm(a)) * float(np.linalg.norm(b))))
     return math.degrees(2.0 * math.acos(c))
@@ -261,6 +290,8 @@ class _Replay:
         first_off: int | None = None
         lag, lag_at, lag_first_off = 0.0, 0, None
         unstable: int | None = None
+        by_motion: dict[str, tuple[int, float, float]] = {}
+        before = self._off(wps[0])
         for k in range(1, len(wps)):
             q0, q1 = wps[k - 1], wps[k]
             touching = bool(self.plan.waypoints[k - 1].active or self.plan.waypoints[k].active)
@@ -271,10 +302,11 @@ class _Replay:
             t += steps * dt
             if trace is not None:
                 trace.append(d.qpos.copy())
-            pos, quat = dyn.object_pose()
-            want_pos, want_quat = dyn.pose0(q1)
-            off = float(np.linalg.norm(pos - want_pos))
-            turn = _quat_angle_deg(quat, want_quat)
+            off, turn = self._off(q1)
+            kind = motion_of(self.plan, k, self._moves(q0, q1))
+            n, dp, da = by_motion.get(kind, (0, 0.0, 0.0))
+            by_motion[kind] = (n + 1, dp + off - before[0], da + turn - before[1])
+            before = (off, turn)
             if (off, turn) > worst[:2]:
                 worst = (off, turn, k)
             here = dyn.robot_lag(q1)
@@ -319,7 +351,20 @@ class _Replay:
             max_robot_lag=lag,
             robot_lag_waypoint=lag_at,
             robot_lag_first_off=lag_first_off,
+            off_by_motion=by_motion,
         )
+
+    def _off(self, q: np.ndarray) -> tuple[float, float]:
+        """The sim's object now against where the plan's q puts it: distance [m], angle [deg]."""
+        pos, quat = self.dyn.object_pose()
+        want_pos, want_quat = self.dyn.pose0(q)
+        return float(np.linalg.norm(pos - want_pos)), _quat_angle_deg(quat, want_quat)
+
+    def _moves(self, q0: np.ndarray, q1: np.ndarray) -> bool:
+        """Whether the plan moves the object from q0 to q1."""
+        p0, r0 = self.dyn.pose0(q0)
+        p1, r1 = self.dyn.pose0(q1)
+        return float(np.linalg.norm(p1 - p0)) > 1e-9 or _quat_angle_deg(r0, r1) > 1e-6
 
     def _turn_growth(self) -> float | None:
         """G of the plan's one-point pushes (`stratcli.turn_growth`), for a table's object."""

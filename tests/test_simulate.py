@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from types import SimpleNamespace
 
 import mujoco
 import numpy as np
@@ -15,7 +16,7 @@ from test_check import make_plan, record, wp
 from stratcli.dynamics import Dynamics, PairGeoms
 from stratcli.errors import StratError
 from stratcli.plan import GoalRecord, SE2GoalRecord, save_plan
-from stratcli.simulate import Replay, simulate_file, simulate_plan
+from stratcli.simulate import Replay, motion_of, simulate_file, simulate_plan
 from stratcli.support import GRID, INSET
 from stratcli.task import Physics
 from tests.markers import needs_menagerie
@@ -136,6 +137,33 @@ def test_a_plan_that_pulls_leaves_the_block_behind(tmp_path: Path) -> None:
     replay = push(tmp_path, 0.0, -0.05)
     assert np.linalg.norm(replay.final_position[:2]) < 1e-4
     assert replay.max_deviation < 1e-4
+
+
+def test_the_replay_says_which_motion_took_the_object_off_the_plan(tmp_path: Path) -> None:
+    # the plan pushes straight, physics turns the block: the turn lies in the push step,
+    # none in the make before it
+    replay = push(tmp_path, 0.02, 0.011)
+    kinds = replay.off_by_motion
+    assert set(kinds) == {"held still", "pushed, 1 contact"}
+    steps, _moved, turned = kinds["pushed, 1 contact"]
+    assert steps == 1 and turned > 1.0
+    assert abs(kinds["held still"][1]) < 1e-5 and abs(kinds["held still"][2]) < 1e-6
+    # over every kind, the deviation at the last waypoint (here the worst one)
+    assert replay.worst_waypoint == 2
+    assert sum(v[1] for v in kinds.values()) == pytest.approx(replay.max_deviation, abs=1e-12)
+    assert sum(v[2] for v in kinds.values()) == pytest.approx(
+        replay.max_angle_deviation_deg, abs=1e-9
+    )
+
+
+def test_motions_are_told_apart_by_what_the_plan_does_with_the_object() -> None:
+    plan = SimpleNamespace(
+        waypoints=[SimpleNamespace(active=a) for a in ([], [], ["a"], ["a", "b"], ["a", "b"])]
+    )
+    kinds = [
+        motion_of(plan, k, moves) for k, moves in ((1, False), (2, False), (3, True), (4, True))
+    ]
+    assert kinds == ["untouched", "held still", "pushed, 1 contact", "pushed, 2 contacts"]
 
 
 def support_loads(height: float, dist: float = 0.1) -> tuple[float, list[float]]:
