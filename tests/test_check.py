@@ -467,8 +467,9 @@ def test_only_the_first_50_violations_are_kept(tmp_path: Path) -> None:
 # --- every plan in results/ ------------------------------------------------------------------
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
-# the bench's folder and its held-out seeds' (`results/heldout/`, a results folder of its own)
-RESULT_DIRS = [RESULTS, RESULTS / "heldout", RESULTS / "mechanics"]
+# the bench's folder, its held-out seeds' (`results/heldout/`, a results folder of its own)
+# and the ablations' and the mechanics' (committed plans name their task files too)
+RESULT_DIRS = [RESULTS, RESULTS / "heldout", RESULTS / "mechanics", RESULTS / "ablation"]
 RESULT_PLANS = sorted(p for d in RESULT_DIRS for p in d.glob("*/plans/*.json"))
 # Plans in results/ known not to check, with the one violation each has: none today (the
 # T-block's plans, not committed, are checked too where `strat bench` wrote them).
