@@ -356,6 +356,39 @@ def _ratio(row: Row) -> str:
     return f"{statistics.median(q):.3g}x" if q else "-"
 
 
+def off_by_motion(row: Row) -> list[tuple[str, float, float]]:
+    """Where the replays that did not execute left their plans (`sim_off_by_motion`): per
+    kind of step the plans took, the median over those replays of the change it made to
+    the object's angle [deg] and distance [m] from the plan's pose (0 for a replay
+    without that kind), the largest angle first; [] where no such replay records it."""
+    failed = [
+        off
+        for r in row.records
+        if r.get("executes") is False and isinstance(off := r.get("sim_off_by_motion"), dict)
+    ]
+    out = []
+    for kind in sorted({k for off in failed for k in off}):
+        got = [off.get(kind, {}) for off in failed]
+        out.append(
+            (
+                kind,
+                statistics.median(float(g.get("angle_deg", 0.0)) for g in got),
+                statistics.median(float(g.get("position", 0.0)) for g in got),
+            )
+        )
+    return sorted(out, key=lambda k: -abs(k[1]))
+
+
+def _off_part(row: Row) -> str | None:
+    kinds = off_by_motion(row)
+    if not kinds:
+        return None
+    n = sum(1 for r in row.records if r.get("executes") is False and r.get("sim_off_by_motion"))
+    return f"{row.task} ({n} replays) " + ", ".join(
+        f"{kind} {angle:+.3g} deg {position * 1000:+.3g} mm" for kind, angle, position in kinds
+    )
+
+
 def _summary(head: str, parts: list[str]) -> list[str]:
     """One footnote, `head` and then the tasks' parts, where any task has one."""
     return [head + "; ".join(parts) + "."] if parts else []
@@ -385,6 +418,13 @@ def _footnotes(rows: Sequence[Row], results_dir: Path) -> list[str]:
             for r in rows
             if r.perturbed
         ],
+    )
+    notes += _summary(
+        "Where the replays that do not execute leave their plans (`sim_off_by_motion`, "
+        "docs/bench-format.md: per kind of step the plan took, the median over those "
+        "replays of the change it made to the object's angle and distance from the plan's "
+        "pose): ",
+        [part for r in rows if (part := _off_part(r)) is not None],
     )
     notes += _summary(
         "Reference workload (`stratcli.reference`, timed in each trial's worker before it "

@@ -34,6 +34,7 @@ from stratcli.report import (
     evaluations_of,
     format_time,
     median_plan,
+    off_by_motion,
     plot_walk,
     reference_of,
     table_csv,
@@ -437,4 +438,32 @@ def test_the_perturbed_replays_are_in_the_notes(results: Path, tmp_path: Path) -
     assert "broken" not in line
     assert not [
         x for x in table_markdown(build_table(results), results).splitlines() if "perturbed" in x
+    ]
+
+
+def test_where_the_failed_replays_leave_their_plans_is_in_the_notes(
+    results: Path, tmp_path: Path
+) -> None:
+    """Per kind of step, the median change over the replays that do not execute (those
+    that execute, or record no such field, do not count; a kind a replay lacks counts 0)."""
+    out = copy_results(results, tmp_path / "r")
+    trials = out / "point2d" / "trials.jsonl"
+    records = [dict(read_trials(trials)[0], seed=k) for k in range(4)]
+    push = "pushed, 1 contact"
+    offs = [
+        {push: {"steps": 3, "position": 0.01, "angle_deg": 30.0}},
+        {push: {"steps": 2, "position": 0.03, "angle_deg": 50.0},
+         "held still": {"steps": 1, "position": 0.0, "angle_deg": -4.0}},
+        {push: {"steps": 2, "position": 0.02, "angle_deg": 40.0}},
+        {push: {"steps": 9, "position": 9.0, "angle_deg": 900.0}},
+    ]  # fmt: skip
+    for r, off, ok in zip(records, offs, [False, False, False, True], strict=True):
+        r.update({"executes": ok, "sim_off_by_motion": off})
+    trials.write_text("".join(json.dumps(r) + "\n" for r in records))
+    (p,) = [r for r in build_table(out) if r.task == "point2d"]
+    assert off_by_motion(p) == [(push, 40.0, 0.02), ("held still", 0.0, 0.0)]
+    (line,) = [x for x in table_markdown([p], out).splitlines() if "leave their plans" in x]
+    assert "point2d (3 replays) pushed, 1 contact +40 deg +20 mm, held still +0 deg +0 mm" in line
+    assert not [
+        x for x in table_markdown(build_table(results), results).splitlines() if "leave their" in x
     ]
