@@ -384,8 +384,8 @@ def _off_part(row: Row) -> str | None:
     if not kinds:
         return None
     n = sum(1 for r in row.records if r.get("executes") is False and r.get("sim_off_by_motion"))
-    return f"{row.task} ({n} replays) " + ", ".join(
-        f"{kind} {angle:+.3g} deg {position * 1000:+.3g} mm" for kind, angle, position in kinds
+    return f"{row.task} ({n} replay{'' if n == 1 else 's'}) " + ", ".join(
+        f"{kind} {angle:+.1f} deg {position * 1000:+.1f} mm" for kind, angle, position in kinds
     )
 
 

@@ -463,7 +463,10 @@ def test_where_the_failed_replays_leave_their_plans_is_in_the_notes(
     (p,) = [r for r in build_table(out) if r.task == "point2d"]
     assert off_by_motion(p) == [(push, 40.0, 0.02), ("held still", 0.0, 0.0)]
     (line,) = [x for x in table_markdown([p], out).splitlines() if "leave their plans" in x]
-    assert "point2d (3 replays) pushed, 1 contact +40 deg +20 mm, held still +0 deg +0 mm" in line
+    assert (
+        "point2d (3 replays) pushed, 1 contact +40.0 deg +20.0 mm, held still +0.0 deg +0.0 mm"
+        in line
+    )
     assert not [
         x for x in table_markdown(build_table(results), results).splitlines() if "leave their" in x
     ]
