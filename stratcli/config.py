@@ -115,7 +115,7 @@ class PlannerConfig(BaseModel):
     press: float = Field(
         0.4,
         ge=0,
-        le=0.5,
+        le=0.8,
         description="once solved, every held robot-object contact of the path is pressed in"
         " to a gap of minus this many contact tolerances (a sticking one's anchor moved as"
         " far into the object), so that a position-controlled robot following it pushes on"

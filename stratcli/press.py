@@ -68,7 +68,12 @@ class Press:
         self.robot_cols = topo.robot_cols
         self.object_side = topo.object_side
         self.robot_pair = topo.robot_pair
-        self.pressed = proj.with_offset(-depth)
+        # pressed in, a held contact may end a step a tenth of a tolerance deeper than its
+        # press and dip a little further between waypoints, still above `strat check`'s -1
+        tol = proj.contact_tol
+        self.sink = max(proj.sink, depth / tol + 0.1)
+        held_floor = min(proj.held_floor, -(self.sink + 0.05))
+        self.pressed = proj.with_offset(-depth, sink=self.sink, held_floor=held_floor)
 
     def __call__(self, path: list[Waypoint]) -> list[Waypoint]:
         """`path` with its held robot-object contacts pressed in.
@@ -197,7 +202,7 @@ class Press:
         """Whether the straight step from a to b passes through no surface and moves the
         object's point of each contact held at both ends inside its cone (as `strat
         check` takes the cone: the normal at the step's start)."""
-        proj = self.proj
+        proj = self.pressed
         held = tuple(sorted(set(a.state.active) & set(b.state.active)))
         phi = proj.evaluate(a.state.q)
         points = self.cones.points(self.cones.data(held)) if held else []
@@ -209,8 +214,8 @@ class Press:
         """Each robot-object sticking anchor of the path with its object point moved into
         the object along the contact's normal, so that the leaf's median gap becomes
         `-depth`: a pinned point rolls on a curved fingertip and its gap drifts along the
-        leaf, so the move is cut to keep its least gap above the pins' floor (-0.5
-        contact tolerances), and is never outward. The pins of one rigid body held
+        leaf, so the move is cut to keep its least gap above the pins' floor (`sink`
+        contact tolerances deep), and is never outward. The pins of one rigid body held
         together (`_rigid_groups`) move by one vector, along their mean normal."""
         gaps: dict[tuple[int, bytes, bytes], list[tuple[float, Anchor, np.ndarray]]] = {}
         for wp in path:
@@ -221,7 +226,7 @@ class Press:
             phi = self.proj.evaluate(st.q)
             for a in pinned:
                 gaps.setdefault(_key(a), []).append((float(phi[a.pair]), a, st.q))
-        floor = 0.45 * self.proj.contact_tol
+        floor = (self.sink - 0.05) * self.proj.contact_tol
         # per anchor: how far into the object it goes, and the waypoint it is moved at
         wanted: dict[tuple[int, bytes, bytes], tuple[float, Anchor, np.ndarray]] = {}
         for k, seen in gaps.items():

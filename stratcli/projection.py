@@ -15,11 +15,11 @@ from stratcli.stratum import Anchor, Rows, licq_rank, stack_rows
 
 __all__ = ["Projection", "Projector"]
 
-# a pinned contact's gap may sink this many contact tolerances below zero, as far as a
-# held contact may anywhere (`advance`): with a floor of 0, a node whose fingertip had
+# a held contact, and a pinned one's gap, may end a step or a projection this many contact
+# tolerances below zero (`Projector.sink`): with a floor of 0, a node whose fingertip had
 # settled 0.1 mm into the cube (within tolerance) could push no more, and every push from
 # it failed at its first step (docs/experiments/2026-12-15-cube-sunk-fingertips.md)
-_PIN_FLOOR = -0.5
+_SINK = 0.5
 _HOLD_TOLS = 2.0  # an apart pair held by hold_apart sits this many contact tolerances apart
 _HOLD_ITERS = 5  # Newton iterations a hold may take
 
@@ -72,6 +72,8 @@ class Projector:
         winv: np.ndarray,
     ):
         self.geo = geo
+        self.sink = _SINK
+        self.held_floor = _HELD_FLOOR
         self.contact = np.array([p.contact for p in pairs], dtype=bool)
         self.apart = ~self.contact
         self.stick = np.array([p.stick for p in pairs], dtype=bool)
@@ -92,11 +94,17 @@ class Projector:
         # bodies hold several geoms (an arm's links)
         self.geom_levers: np.ndarray | None = None
 
-    def with_offset(self, offset: float) -> Projector:
+    def with_offset(
+        self, offset: float, *, sink: float | None = None, held_floor: float | None = None
+    ) -> Projector:
         """A projector like this one (the same geometry, limits, weights and levers) that
-        holds contacts at `offset`, with counts of its own."""
+        holds contacts at `offset`, with counts of its own; with `sink`, held contacts may
+        end a step that many contact tolerances deep, and with `held_floor` dip to that
+        many between waypoints (`crossings`), instead of `_SINK` and `_HELD_FLOOR`."""
         out = copy.copy(self)
         out.offset = offset
+        out.sink = self.sink if sink is None else sink
+        out.held_floor = self.held_floor if held_floor is None else held_floor
         out.rejected = 0
         out.faults = {}
         return out
@@ -160,7 +168,7 @@ class Projector:
             # an inactive contact must not pass its surface; a held one (a make's Newton
             # step overshooting on a curved or faceted body) must not sink past tolerance
             hit_contact = contact & (
-                (inactive & (phi_new < 0.0)) | (~inactive & (phi_new < -0.5 * tol))
+                (inactive & (phi_new < 0.0)) | (~inactive & (phi_new < -self.sink * tol))
             )
             hit_apart = apart & (phi_new <= tol)
             if not (hit_contact.any() or hit_apart.any()):
@@ -187,7 +195,7 @@ class Projector:
             return q, phi, "apart" if (mid_bad & apart).any() else "penetration"
         if hit_apart.any():
             return q, phi, "apart"
-        if np.any(phi_new[hit_contact] < -0.5 * tol):
+        if np.any(phi_new[hit_contact] < -self.sink * tol):
             return q, phi, "penetration"
         return q_new, phi_new, ""
 
@@ -207,7 +215,7 @@ class Projector:
         Pairs not held: bisection with the lever bound. A piece [a, b] whose gaps at its
         ends are phi_a, phi_b keeps every gap above (phi_a + phi_b - rate (b - a)) / 2
         (rate = levers @ |dq|), so only pieces where that bound reaches the surface are
-        split and evaluated. Held pairs alike, against a floor of `_HELD_FLOOR`
+        split and evaluated. Held pairs alike, against a floor of `held_floor`
         tolerances: their gaps start near zero, so their pieces are split finer. Pairs
         already past their surface at an end are the caller's to judge. The pieces are
         evaluated for the geom pairs in doubt alone (`Geometry.geom_gaps_at`), leaving the
@@ -223,6 +231,7 @@ class Projector:
             q1,
             phi1,
             held,
+            self.held_floor,
         )
 
     def segment_clear(
@@ -303,8 +312,8 @@ class Projector:
             record: keep the iterates.
             phi0: phi at q0 if already evaluated (the geometry must be at q0).
             release: a pair being broken: it does not rejoin the set while it opens.
-            pin_gap: require every pinned pair's gap in [_PIN_FLOOR * contact_tol,
-                contact_tol] at the end.
+            pin_gap: require every pinned pair's gap in [-sink * contact_tol, contact_tol]
+                at the end.
             through: the iterates are no path (a target or a contact candidate): they may
                 pass through surfaces; only the end must be free of penetration, and it is
                 labelled there.
@@ -356,7 +365,7 @@ class Projector:
                     rank_at = it + 1
                     continue
                 through = False  # the end: label it, and refuse it where it penetrates
-                if np.any(self.contact & (phi < -0.5 * self.contact_tol)):
+                if np.any(self.contact & (phi < -self.sink * self.contact_tol)):
                     return self._fail(q, it, residual, A, anchors, "penetration")
                 before = set(A)
                 self.join(phi, A, release)
@@ -365,9 +374,9 @@ class Projector:
             if residual < tol:
                 # a pinned contact holds its points together, not its gap: the bodies may
                 # still turn into each other about the pin, which no contact allows
-                # (beyond the tolerance every held contact has, `_PIN_FLOOR`)
+                # (beyond the tolerance every held contact has, `sink`)
                 for a in anchors if pin_gap else ():
-                    if not _PIN_FLOOR * self.contact_tol <= phi[a.pair] <= self.contact_tol:
+                    if not -self.sink * self.contact_tol <= phi[a.pair] <= self.contact_tol:
                         return self._fail(q, it, residual, A, anchors, "pin gap")
                 anchors = self.record_anchors(A, anchors)
                 return Projection(q, True, it, residual, tuple(sorted(A)), anchors, tuple(path))
@@ -434,12 +443,13 @@ def crossings(
     q1: np.ndarray,
     phi1: np.ndarray,
     held: np.ndarray,
+    held_floor: float = _HELD_FLOOR,
 ) -> np.ndarray:
     """`Projector.crossings` on a geometry and a lever bound (None: the midpoint alone),
     tightened geom pair by geom pair by `geom_levers` where given; `apart` marks the pairs
-    that must stay apart."""
+    that must stay apart, `held_floor` [contact tolerances] how deep a held one may dip."""
     floor = np.where(apart, 0.0, -0.6 * contact_tol)
-    floor[held & ~apart] = _HELD_FLOOR * contact_tol
+    floor[held & ~apart] = held_floor * contact_tol
     clear = (phi0 > floor) & (phi1 > floor)
     dq = geo.difference(q0, q1)
     none = np.zeros(len(phi0), dtype=bool)

@@ -74,6 +74,21 @@ def test_a_solved_path_holds_its_contacts_pressed_in_and_still_checks(
     assert min(g.min() for g in gaps[pressed] if len(g)) >= -0.5 - 1e-6
 
 
+def test_a_deeper_press_sinks_its_contacts_deeper_and_still_checks(tmp_path: Path) -> None:
+    # pressed 0.8 tolerances in, a held contact may end a step 0.9 deep (`Press.sink`), a
+    # tenth past its press, and the plan still passes `strat check`, which allows -1
+    task = with_press(tmp_path, 0.8)
+    out = tmp_path / "deep" / "plan.json"
+    assert plan_task(task, seed=0, out=out, time_limit=60.0).result.solved
+    report = check_plan(out)
+    assert report.ok, report.violations[:3]
+    at = np.concatenate([g for g in held_gaps(task, out) if len(g)])
+    pressed = at[at < 0.0]
+    assert -0.85 <= np.median(pressed) < -0.6
+    assert at.min() >= -0.9 - 1e-6
+    assert StratifiedSpace(load_scene(task)).press.sink == pytest.approx(0.9)
+
+
 def test_pressing_keeps_the_object_and_the_labels(tmp_path: Path) -> None:
     pressed, kept = with_press(tmp_path, 0.4), with_press(tmp_path, 0.0)
     plans = []
