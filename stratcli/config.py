@@ -113,7 +113,7 @@ class PlannerConfig(BaseModel):
         " approaches are cheap, those that end in no push still leave nodes near the object",
     )
     press: float = Field(
-        0.4,
+        0.8,
         ge=0,
         le=0.8,
         description="once solved, every held robot-object contact of the path is pressed in"
