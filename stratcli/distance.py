@@ -428,12 +428,8 @@ class Geometry:
         a sweep's many small queries along one step, each placing its configuration
         straight into the sweep's data (hinges and slides: q0 + t dq, the bits
         `integrate` gives; other joints through it)."""
-        if self._sweep_data is None:
-            self._sweep_data = mujoco.MjData(self.model)
-        m, d = self.model, self._sweep_data
-        g1, g2, cut = self._g1_list, self._g2_list, self._cut_list
-        dist, kin, integrate = mujoco.mj_geomDistance, mujoco.mj_kinematics, mujoco.mj_integratePos
-        qpos = d.qpos
+        qpos, measure = self._sweep_gaps()
+        m, integrate = self.model, mujoco.mj_integratePos
         linear = self._linear
 
         def gaps(t: float, gps: list[int]) -> list[float]:
@@ -442,24 +438,32 @@ class Geometry:
             else:
                 qpos[:] = q0
                 integrate(m, qpos, t * dq, 1.0)
-            kin(m, d)
-            self.sweep_queries += 1
-            return [dist(m, d, g1[k], g2[k], cut[k], None) for k in gps]
+            return measure(gps)
 
         return gaps
 
     def geom_gaps_list(self, qpos: np.ndarray, gps: list[int]) -> list[float]:
         """`geom_gaps_at` on a list of geom pairs, as a list (a sweep's few geom pairs
         cost less in plain floats than in arrays)."""
+        placed, measure = self._sweep_gaps()
+        placed[:] = qpos
+        return measure(gps)
+
+    def _sweep_gaps(self) -> tuple[np.ndarray, Callable[[list[int]], list[float]]]:
+        """The sweep's own data's qpos, and the gaps of geom pairs at whatever is placed
+        in it (its geom poses are all mj_geomDistance needs)."""
         if self._sweep_data is None:
             self._sweep_data = mujoco.MjData(self.model)
         m, d = self.model, self._sweep_data
-        d.qpos[:] = qpos
-        mujoco.mj_kinematics(m, d)  # geom poses are all mj_geomDistance needs
-        self.sweep_queries += 1
         g1, g2, cut = self._g1_list, self._g2_list, self._cut_list
-        dist = mujoco.mj_geomDistance
-        return [dist(m, d, g1[k], g2[k], cut[k], None) for k in gps]
+        dist, kin = mujoco.mj_geomDistance, mujoco.mj_kinematics
+
+        def measure(gps: list[int]) -> list[float]:
+            kin(m, d)
+            self.sweep_queries += 1
+            return [dist(m, d, g1[k], g2[k], cut[k], None) for k in gps]
+
+        return d.qpos, measure
 
     # --------------------------------------------------------------- geometry
     def argmin(self, i: int) -> int:

@@ -361,11 +361,7 @@ def off_by_motion(row: Row) -> list[tuple[str, float, float]]:
     kind of step the plans took, the median over those replays of the change it made to
     the object's angle [deg] and distance [m] from the plan's pose (0 for a replay
     without that kind), the largest angle first; [] where no such replay records it."""
-    failed = [
-        off
-        for r in row.records
-        if r.get("executes") is False and isinstance(off := r.get("sim_off_by_motion"), dict)
-    ]
+    failed = _failed_offs(row)
     out = []
     for kind in sorted({k for off in failed for k in off}):
         got = [off.get(kind, {}) for off in failed]
@@ -379,11 +375,20 @@ def off_by_motion(row: Row) -> list[tuple[str, float, float]]:
     return sorted(out, key=lambda k: -abs(k[1]))
 
 
+def _failed_offs(row: Row) -> list[dict[str, dict[str, float]]]:
+    """The `sim_off_by_motion` of each replay of the row that did not execute."""
+    return [
+        off
+        for r in row.records
+        if r.get("executes") is False and isinstance(off := r.get("sim_off_by_motion"), dict)
+    ]
+
+
 def _off_part(row: Row) -> str | None:
     kinds = off_by_motion(row)
     if not kinds:
         return None
-    n = sum(1 for r in row.records if r.get("executes") is False and r.get("sim_off_by_motion"))
+    n = len(_failed_offs(row))
     return f"{row.task} ({n} replay{'' if n == 1 else 's'}) " + ", ".join(
         f"{kind} {angle:+.1f} deg {position * 1000:+.1f} mm" for kind, angle, position in kinds
     )

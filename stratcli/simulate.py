@@ -239,6 +239,11 @@ def motion_of(plan: Plan, k: int, moves: bool) -> str:
     return "held still" if a or b else "untouched"
 
 
+def _moved(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> bool:
+    """Whether two of the plan's object poses (position, quaternion) differ."""
+    return float(np.linalg.norm(b[0] - a[0])) > 1e-9 or _quat_angle_deg(a[1], b[1]) > 1e-6
+
+
 def _quat_angle_deg(a: np.ndarray, b: np.ndarray) -> float:
     c = min(1.0, abs(float(a @ b)) / (float(np.linalg.norm(a)) * float(np.linalg.norm(b))))
     return math.degrees(2.0 * math.acos(c))
@@ -291,7 +296,8 @@ class _Replay:
         lag, lag_at, lag_first_off = 0.0, 0, None
         unstable: int | None = None
         by_motion: dict[str, tuple[int, float, float]] = {}
-        before = self._off(wps[0])
+        planned = dyn.pose0(wps[0])  # where the plan has the object at the last waypoint
+        before = self._off(planned)
         for k in range(1, len(wps)):
             q0, q1 = wps[k - 1], wps[k]
             touching = bool(self.plan.waypoints[k - 1].active or self.plan.waypoints[k].active)
@@ -302,8 +308,10 @@ class _Replay:
             t += steps * dt
             if trace is not None:
                 trace.append(d.qpos.copy())
-            off, turn = self._off(q1)
-            kind = motion_of(self.plan, k, self._moves(q0, q1))
+            want = dyn.pose0(q1)
+            off, turn = self._off(want)
+            kind = motion_of(self.plan, k, _moved(planned, want))
+            planned = want
             n, dp, da = by_motion.get(kind, (0, 0.0, 0.0))
             by_motion[kind] = (n + 1, dp + off - before[0], da + turn - before[1])
             before = (off, turn)
@@ -354,17 +362,11 @@ class _Replay:
             off_by_motion=by_motion,
         )
 
-    def _off(self, q: np.ndarray) -> tuple[float, float]:
-        """The sim's object now against where the plan's q puts it: distance [m], angle [deg]."""
+    def _off(self, want: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
+        """The sim's object now against the plan's pose `want` (`Dynamics.pose0`):
+        distance [m], angle [deg]."""
         pos, quat = self.dyn.object_pose()
-        want_pos, want_quat = self.dyn.pose0(q)
-        return float(np.linalg.norm(pos - want_pos)), _quat_angle_deg(quat, want_quat)
-
-    def _moves(self, q0: np.ndarray, q1: np.ndarray) -> bool:
-        """Whether the plan moves the object from q0 to q1."""
-        p0, r0 = self.dyn.pose0(q0)
-        p1, r1 = self.dyn.pose0(q1)
-        return float(np.linalg.norm(p1 - p0)) > 1e-9 or _quat_angle_deg(r0, r1) > 1e-6
+        return float(np.linalg.norm(pos - want[0])), _quat_angle_deg(quat, want[1])
 
     def _turn_growth(self) -> float | None:
         """G of the plan's one-point pushes (`stratcli.turn_growth`), for a table's object."""
