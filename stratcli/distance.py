@@ -428,7 +428,7 @@ class Geometry:
         a sweep's many small queries along one step, each placing its configuration
         straight into the sweep's data (hinges and slides: q0 + t dq, the bits
         `integrate` gives; other joints through it)."""
-        qpos, measure = self._sweep_gaps()
+        qpos, measure = _sweep_gaps(self)
         m, integrate = self.model, mujoco.mj_integratePos
         linear = self._linear
 
@@ -445,25 +445,9 @@ class Geometry:
     def geom_gaps_list(self, qpos: np.ndarray, gps: list[int]) -> list[float]:
         """`geom_gaps_at` on a list of geom pairs, as a list (a sweep's few geom pairs
         cost less in plain floats than in arrays)."""
-        placed, measure = self._sweep_gaps()
+        placed, measure = _sweep_gaps(self)
         placed[:] = qpos
         return measure(gps)
-
-    def _sweep_gaps(self) -> tuple[np.ndarray, Callable[[list[int]], list[float]]]:
-        """The sweep's own data's qpos, and the gaps of geom pairs at whatever is placed
-        in it (its geom poses are all mj_geomDistance needs)."""
-        if self._sweep_data is None:
-            self._sweep_data = mujoco.MjData(self.model)
-        m, d = self.model, self._sweep_data
-        g1, g2, cut = self._g1_list, self._g2_list, self._cut_list
-        dist, kin = mujoco.mj_geomDistance, mujoco.mj_kinematics
-
-        def measure(gps: list[int]) -> list[float]:
-            kin(m, d)
-            self.sweep_queries += 1
-            return [dist(m, d, g1[k], g2[k], cut[k], None) for k in gps]
-
-        return d.qpos, measure
 
     # --------------------------------------------------------------- geometry
     def argmin(self, i: int) -> int:
@@ -551,3 +535,20 @@ class Geometry:
         out = np.zeros(self.model.nv)
         mujoco.mj_differentiatePos(self.model, out, 1.0, q1, q2)
         return out
+
+
+def _sweep_gaps(geo: Geometry) -> tuple[np.ndarray, Callable[[list[int]], list[float]]]:
+    """A geometry's sweep data's qpos, and the gaps of geom pairs at whatever is placed in
+    it (its geom poses are all mj_geomDistance needs; `Geometry.sweeper`)."""
+    if geo._sweep_data is None:
+        geo._sweep_data = mujoco.MjData(geo.model)
+    m, d = geo.model, geo._sweep_data
+    g1, g2, cut = geo._g1_list, geo._g2_list, geo._cut_list
+    dist, kin = mujoco.mj_geomDistance, mujoco.mj_kinematics
+
+    def measure(gps: list[int]) -> list[float]:
+        kin(m, d)
+        geo.sweep_queries += 1
+        return [dist(m, d, g1[k], g2[k], cut[k], None) for k in gps]
+
+    return d.qpos, measure
