@@ -56,9 +56,9 @@ def bench(
     perturb: Annotated[
         bool,
         typer.Option(
-            help="replay it also with the table's friction at 0.5x and 2x and the contact "
-            "friction at 0.5x (a column each in the table printed at the end; `strat "
-            "report` counts them under its table)"
+            help="replay it also with the support's friction (the table's, or a pivot's) "
+            "at 0.5x and 2x and the contact friction at 0.5x (a column each in the table "
+            "printed at the end; `strat report` counts them under its table)"
         ),
     ] = False,
 ) -> None:

@@ -127,7 +127,11 @@ def simulate(
         bool, typer.Option("--json", help="print the result as one JSON object")
     ] = False,
     support_friction_scale: Annotated[
-        float, typer.Option(help="multiply the table's friction under the object by this")
+        float,
+        typer.Option(
+            help="multiply the support's friction by this: the table's under a planar "
+            "object, the pivot's dry friction under one on a pivot"
+        ),
     ] = 1.0,
     contact_friction_scale: Annotated[
         float, typer.Option(help="multiply the robot-object friction by this")

@@ -416,7 +416,8 @@ def _footnotes(rows: Sequence[Row], results_dir: Path) -> list[str]:
     ]
     notes += _summary(
         "Executes with the physics perturbed (`strat bench --perturb`: each solved plan "
-        "replayed again with the table's friction at 0.5x and at 2x, and with the contact "
+        "replayed again with the support's friction (the table's under a planar object, "
+        "the pivot's for an object on a pivot) at 0.5x and at 2x, and with the contact "
         "friction at 0.5x): ",
         [
             f"{r.task} " + ", ".join(f"{perturbed_label(n)} {k}/{m}" for n, k, m in r.perturbed)

@@ -26,6 +26,7 @@ __all__ = [
     "Traced",
     "motion_of",
     "physics_of",
+    "scaled",
     "simulate_plan",
     "simulate_file",
     "trace_file",
@@ -197,14 +198,21 @@ def _read(
     model_path = plan_model_path(plan, plan_path)
     if not model_path.is_file():
         raise PlanError(f"The model file {model_path} of plan {plan_path} does not exist.")
-    physics = physics_of(plan, plan_path)
-    physics = physics.model_copy(
+    return plan, model_path, scaled(physics_of(plan, plan_path), support_scale, contact_scale)
+
+
+def scaled(physics: Physics, support_scale: float, contact_scale: float) -> Physics:
+    """`physics` with the support's friction times `support_scale` (the table's under a
+    planar object and the pivot's dry friction under one on a pivot, so that a perturbed
+    replay of the cube perturbs what holds it) and the robot-object friction times
+    `contact_scale`."""
+    return physics.model_copy(
         update={
             "support_friction": physics.support_friction * support_scale,
+            "pivot_friction": physics.pivot_friction * support_scale,
             "contact_friction": physics.contact_friction * contact_scale,
         }
     )
-    return plan, model_path, physics
 
 
 def simulate_plan(plan: Plan, model_path: Path, physics: Physics) -> Replay:

@@ -10,13 +10,14 @@ from types import SimpleNamespace
 import mujoco
 import numpy as np
 import pytest
-from scipy.optimize import minimize_scalar
+from scipy.optimize import brentq, minimize_scalar
 from test_check import make_plan, record, wp
 
 from stratcli.dynamics import Dynamics, PairGeoms
 from stratcli.errors import StratError
 from stratcli.plan import GoalRecord, SE2GoalRecord, save_plan
-from stratcli.simulate import Replay, motion_of, simulate_file, simulate_plan
+from stratcli.records import BallGoalRecord
+from stratcli.simulate import Replay, motion_of, scaled, simulate_file, simulate_plan
 from stratcli.support import GRID, INSET
 from stratcli.task import Physics
 from tests.markers import needs_menagerie
@@ -236,6 +237,80 @@ def test_a_servo_too_weak_for_the_table_friction_leaves_the_block(tmp_path: Path
     kinematic = push(tmp_path, 0.0, 0.1, servoed(20000.0, force=0.5), drive="kinematic")
     assert kinematic.executes  # set from the path, the pusher has no force limit
     assert kinematic.max_robot_lag < 1e-9  # and is where the path has it
+
+
+# A box on a ball joint at its centre (a pivot, as the cube's), pushed on its -y face 4 cm
+# from the pivot by a disc on x and y servos of 0.5 N: 0.02 N m at most about the pivot.
+PIVOT = """
+<mujoco>
+  <worldbody>
+    <body name="pusher" pos="0 0 0.1">
+      <joint name="px" type="slide" axis="1 0 0"/>
+      <joint name="py" type="slide" axis="0 1 0"/>
+      <geom name="pusher" type="sphere" size="0.01" mass="1"/>
+    </body>
+    <body name="box" pos="0 0 0.1">
+      <joint name="ball" type="ball"/>
+      <geom name="box" type="box" size="0.05 0.025 0.025" mass="0.2"/>
+    </body>
+  </worldbody>
+  <actuator>
+    <position joint="px" kp="2000" forcelimited="true" forcerange="-0.5 0.5"/>
+    <position joint="py" kp="2000" forcelimited="true" forcerange="-0.5 0.5"/>
+  </actuator>
+</mujoco>
+"""
+LEVER = 0.04  # the pusher's x: its lever arm about the pivot [m]
+
+
+def pivot_turn(d: float) -> float:
+    """The box's turn about z [rad] with the pusher, moved `d` along +y from touching the
+    unturned -y face (0.5 mm gap), touching the turned face: the plan's kinematics."""
+    y = -0.0355 + d
+    return float(brentq(lambda t: LEVER * math.sin(t) - y * math.cos(t) - 0.0355, -0.5, 1.0))
+
+
+def pivot_push(tmp_path: Path, physics: Physics) -> Replay:
+    """Push the pivoted box 1 cm along +y (a 16 degree turn), the goal the plan's end."""
+
+    def quat(t: float) -> list[float]:
+        return [math.cos(t / 2), 0.0, 0.0, math.sin(t / 2)]
+
+    waypoints = [wp([LEVER, -0.07, *quat(0.0)], [], "start")]
+    waypoints += [
+        wp([LEVER, -0.0355 + d, *quat(pivot_turn(d))], ["push"], "within" if d else "make")
+        for d in np.linspace(0.0, 0.01, 6)
+    ]
+    goal = GoalRecord(
+        ball=BallGoalRecord(
+            joint="ball", qposadr=2, quat=quat(pivot_turn(0.01)), tol=math.radians(3.0)
+        )
+    )
+    plan = make_plan(
+        waypoints,
+        [record(PIVOT, "push", "pusher", "box", support=True, cone_deg=80.0)],
+        goal,
+        passive_joints=["ball"],
+        min_contacts=1,
+    )
+    path = tmp_path / "plan.json"
+    save_plan(plan, path, PIVOT)
+    return simulate_plan(plan, path.with_name("model.xml"), physics)
+
+
+def test_the_support_friction_scale_scales_a_pivots_friction(tmp_path: Path) -> None:
+    # the pivot's dry friction at 0.012 N m: the servos' 0.02 N m turn the box as planned;
+    # at 2x (`--support-friction-scale 2`, `strat bench --perturb`) they cannot
+    physics = Physics.model_validate({"settle": 0.2, "pivot_friction": 0.012})
+    assert pivot_push(tmp_path, physics).executes
+    assert pivot_push(tmp_path, scaled(physics, 0.5, 1.0)).executes
+    stiff = pivot_push(tmp_path, scaled(physics, 2.0, 1.0))
+    assert stiff.physics["pivot_friction"] == pytest.approx(0.024)
+    assert stiff.support == "pivot" and not stiff.executes
+    assert stiff.angle_error_deg > 12.0  # it barely turned from its start
+    # the contact friction alone is what the other scale moves
+    assert scaled(physics, 1.0, 0.5).pivot_friction == physics.pivot_friction
+    assert scaled(physics, 1.0, 0.5).contact_friction == 0.5 * physics.contact_friction
 
 
 def test_a_plan_without_an_object_is_refused(tmp_path: Path) -> None:
