@@ -255,7 +255,9 @@ def simulate(
         table.add_row(
             "physics",
             f"{replay.support}; friction robot-object {ph['contact_friction']:.3g}, support "
-            f"{ph['support_friction']:.3g}; "
+            f"{ph['support_friction']:.3g}; contacts {float(ph['contact_time_constant']):.3g} s"
+            + ("" if ph["noslip"] else ", no no-slip pass")
+            + "; "
             + (f"{replay.servoed} robot joints servoed" if replay.servoed else "robot kinematic")
             + f"; {replay.duration:.3g} s simulated",
         )

@@ -29,7 +29,6 @@ _BALL = int(mujoco.mjtJoint.mjJNT_BALL)
 _FREE = int(mujoco.mjtJoint.mjJNT_FREE)
 QPOS_SIZE = {_SLIDE: 1, _HINGE: 1, _BALL: 4, _FREE: 7}
 DOF_SIZE = {_SLIDE: 1, _HINGE: 1, _BALL: 3, _FREE: 6}
-_SOLREF = (0.004, 1.0)  # stiff contacts: a time constant of four steps, critically damped
 # the table under a planar object: soft enough that a sliding block does not hop on it,
 # as it does at the stiff contacts' 4 ms
 _SUPPORT_SOLREF = (0.04, 1.0)
@@ -225,9 +224,10 @@ class Dynamics:
         spec.option.cone = getattr(mujoco.mjtCone, f"mjCONE_{cone}")
         # MuJoCo's soft friction creeps at low slip speeds (a quasi-static push would
         # depend on its speed); the no-slip pass makes sticking and sliding Coulomb's
-        spec.option.noslip_iterations = _NOSLIP
+        spec.option.noslip_iterations = _NOSLIP if ph.noslip else 0
+        stiff = (ph.contact_time_constant, 1.0)  # critically damped
 
-        def pair(a: str, b: str, mu: float, solref: tuple[float, float] = _SOLREF) -> None:
+        def pair(a: str, b: str, mu: float, solref: tuple[float, float] = stiff) -> None:
             spec.add_pair(
                 geomname1=a,
                 geomname2=b,

@@ -87,7 +87,7 @@ class Replay:
     first_off_waypoint: int | None
     duration: float
     support: str
-    physics: dict[str, float | str] = field(default_factory=dict)
+    physics: dict[str, float | str | bool] = field(default_factory=dict)
     final_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
     final_quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
     unstable_at: int | None = None
@@ -358,7 +358,9 @@ class _Replay:
             first_off_waypoint=first_off,
             duration=t,
             support=self.support,
-            physics={k: v if isinstance(v, str) else float(v) for k, v in ph.model_dump().items()},
+            physics={
+                k: v if isinstance(v, str | bool) else float(v) for k, v in ph.model_dump().items()
+            },
             final_position=(float(pos[0]), float(pos[1]), float(pos[2])),
             final_quat=(float(quat[0]), float(quat[1]), float(quat[2]), float(quat[3])),
             unstable_at=unstable,

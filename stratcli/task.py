@@ -302,6 +302,29 @@ class Physics(_Section):
         "gains and force limits, gravity compensated)",
     )
     timestep: float = Field(0.001, gt=0, le=0.01, description="simulation time step [s]")
+    contact_time_constant: float = Field(
+        0.004,
+        gt=0,
+        description="time constant of the robot-object and object-obstacle contacts "
+        "(MuJoCo's solref, critically damped) [s]: the stiffer, the smaller; at least two "
+        "time steps",
+    )
+    noslip: bool = Field(
+        True,
+        description="MuJoCo's no-slip pass after each step, so that a contact sticks and "
+        "slides by Coulomb's law; false: MuJoCo's soft friction alone, which creeps",
+    )
+
+    @model_validator(mode="after")
+    def _time_constant_resolved(self) -> Physics:
+        if self.contact_time_constant < 2.0 * self.timestep:
+            raise _rule(
+                f"expected at least two time steps ({2.0 * self.timestep:g} s), found "
+                f"{self.contact_time_constant:g}: MuJoCo cannot resolve a stiffer contact "
+                "at this time step",
+                "contact_time_constant",
+            )
+        return self
 
 
 class Task(_Section):

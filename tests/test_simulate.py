@@ -58,7 +58,7 @@ def servoed(kp: float, force: float | None = None) -> str:
 
 
 def push(
-    tmp_path: Path, offset: float, dist: float, xml: str = BLOCK, **physics: float | str
+    tmp_path: Path, offset: float, dist: float, xml: str = BLOCK, **physics: float | str | bool
 ) -> Replay:
     """Touch the -x face `offset` from its centre line and push `dist` along x (a negative
     `dist` pulls); the goal is the block where a perfect push would leave it."""
@@ -213,6 +213,26 @@ def test_the_table_holds_the_block_steadily_as_it_slides(height: float) -> None:
 def test_less_friction_under_the_block_is_still_a_straight_push(tmp_path: Path) -> None:
     replay = push(tmp_path, 0.0, 0.1, support_friction=0.15)
     assert replay.executes, replay
+
+
+def test_a_centred_push_is_straight_under_other_contact_models(tmp_path: Path) -> None:
+    # MuJoCo's soft friction without the no-slip pass: the same straight push
+    creep = push(tmp_path, 0.0, 0.1, noslip=False)
+    assert creep.executes, creep
+    assert creep.physics["noslip"] is False
+    # MuJoCo's default contact time constant (0.02 s): still straight, but the pusher sinks
+    # into the block as far as the soft contact needs to bear the table's 1.5 N, so the
+    # block ends millimetres short of the 1 mm tolerance
+    soft = push(tmp_path, 0.0, 0.1, contact_time_constant=0.02)
+    assert soft.physics["contact_time_constant"] == 0.02
+    assert soft.angle_error_deg < 1.0 and abs(soft.final_position[1]) < 0.001
+    assert 0.001 < soft.position_error < 0.01
+
+
+def test_a_contact_stiffer_than_two_time_steps_is_refused() -> None:
+    with pytest.raises(ValueError, match="contact_time_constant") as info:
+        Physics.model_validate({"contact_time_constant": 0.001, "timestep": 0.001})
+    assert "at least two time steps (0.002 s)" in str(info.value)
 
 
 def test_a_stiff_servo_pushes_as_the_path_does(tmp_path: Path) -> None:
