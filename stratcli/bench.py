@@ -49,16 +49,24 @@ class TrialSpec:
     out_dir: str  # results root: <out_dir>/<task name>/trials.jsonl and plans/
     time_limit: float | None = None
     simulate: bool = True  # replay a solved plan under MuJoCo dynamics (`strat simulate`)
-    perturb: bool = False  # ... and again under the perturbed frictions of `PERTURBED`
+    perturb: bool = False  # ... and again under each perturbed physics of `PERTURBED`
 
 
-# friction scales (support, contact) a plan is replayed under with `perturb`, by name
-PERTURBED = {"support_0.5x": (0.5, 1.0), "support_2x": (2.0, 1.0), "contact_0.5x": (1.0, 0.5)}
+# what a plan is replayed under with `perturb`, by name: friction scales (support,
+# contact) and physics keys set; the last is MuJoCo's own contact model (its default time
+# constant, no no-slip pass), as a replay written apart from this one may well use
+PERTURBED: dict[str, tuple[float, float, dict[str, float | bool]]] = {
+    "support_0.5x": (0.5, 1.0, {}),
+    "support_2x": (2.0, 1.0, {}),
+    "contact_0.5x": (1.0, 0.5, {}),
+    "mujoco_contacts": (1.0, 1.0, {"contact_time_constant": 0.02, "noslip": False}),
+}
 
 
 def perturbed_label(name: str) -> str:
-    """A friction scaling's name as a reader says it: "support_0.5x" -> "support 0.5x"."""
-    return name.replace("_", " ")
+    """A perturbation's name as a reader says it: "support_0.5x" -> "support 0.5x",
+    "mujoco_contacts" -> "MuJoCo contacts"."""
+    return name.replace("_", " ").replace("mujoco", "MuJoCo")
 
 
 # the plan stats each trial record carries beside its time
@@ -188,8 +196,10 @@ def _replays(plan_path: Path, *, perturb: bool) -> dict[str, object]:
         "sim_robot_lag_first_off": nominal.robot_lag_first_off,
         "sim_off_by_motion": nominal.to_dict()["off_by_motion"],
     }
-    for name, (support, contact) in PERTURBED.items() if perturb else ():
-        replay = simulate_file(plan_path, support_scale=support, contact_scale=contact)
+    for name, (support, contact, keys) in PERTURBED.items() if perturb else ():
+        replay = simulate_file(
+            plan_path, support_scale=support, contact_scale=contact, physics=keys
+        )
         out[f"executes_{name}"] = replay.executes
     return out
 
@@ -310,7 +320,7 @@ def run_bench(
             when Ray is already initialised in this process.
         simulate: replay each solved plan under MuJoCo dynamics (`strat simulate`) and
             record `executes` with its errors.
-        perturb: replay it also under each friction scaling of `PERTURBED`.
+        perturb: replay it also under each perturbation of `PERTURBED`.
 
     Raises:
         StratError: see `check_bench` and `check_backend`, or the Ray cluster cannot be

@@ -57,8 +57,9 @@ def bench(
         bool,
         typer.Option(
             help="replay it also with the support's friction (the table's, or a pivot's) "
-            "at 0.5x and 2x and the contact friction at 0.5x (a column each in the table "
-            "printed at the end; `strat report` counts them under its table)"
+            "at 0.5x and 2x, the contact friction at 0.5x, and MuJoCo's own contact model "
+            "(physics.contact_time_constant 0.02, physics.noslip false): a column each in "
+            "the table printed at the end; `strat report` counts them under its table"
         ),
     ] = False,
 ) -> None:

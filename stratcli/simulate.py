@@ -9,6 +9,7 @@ and its inertia make it. The physical model is stated in docs/physics.md.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 
@@ -163,16 +164,21 @@ def physics_of(plan: Plan, plan_path: Path) -> Physics:
 
 
 def simulate_file(
-    path: str | Path, *, support_scale: float = 1.0, contact_scale: float = 1.0
+    path: str | Path,
+    *,
+    support_scale: float = 1.0,
+    contact_scale: float = 1.0,
+    physics: Mapping[str, float | bool] | None = None,
 ) -> Replay:
-    """Replay the plan file at `path` with its task's physics, frictions scaled as given.
+    """Replay the plan file at `path` with its task's physics, frictions scaled as given
+    and the `physics` keys (of the task's `physics:` section) set as given.
 
     Raises:
         PlanError: The plan or its model cannot be read.
         StratError: The task's physics does not read, or the plan moves no object.
     """
-    plan, model_path, physics = _read(Path(path), support_scale, contact_scale)
-    return simulate_plan(plan, model_path, physics)
+    plan, model_path, ph = _read(Path(path), support_scale, contact_scale, physics)
+    return simulate_plan(plan, model_path, ph)
 
 
 def trace_file(
@@ -192,13 +198,20 @@ def trace_file(
 
 
 def _read(
-    plan_path: Path, support_scale: float, contact_scale: float
+    plan_path: Path,
+    support_scale: float,
+    contact_scale: float,
+    keys: Mapping[str, float | bool] | None = None,
 ) -> tuple[Plan, Path, Physics]:
     plan = load_plan(plan_path)
     model_path = plan_model_path(plan, plan_path)
     if not model_path.is_file():
         raise PlanError(f"The model file {model_path} of plan {plan_path} does not exist.")
-    return plan, model_path, scaled(physics_of(plan, plan_path), support_scale, contact_scale)
+    physics = physics_of(plan, plan_path)
+    if keys:
+        # validated as the task's own section would be
+        physics = Physics.model_validate({**physics.model_dump(), **keys})
+    return plan, model_path, scaled(physics, support_scale, contact_scale)
 
 
 def scaled(physics: Physics, support_scale: float, contact_scale: float) -> Physics:

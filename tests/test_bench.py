@@ -428,7 +428,7 @@ def test_bench_command_prints_the_perturbed_replays(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     table = [line for line in result.output.splitlines() if line.startswith(("│", "|", "┃"))]
     head = " ".join(table[0:4])
-    assert all(word in head for word in ("support", "contact", "0.5x", "2x")), head
+    assert all(word in head for word in ("support", "contact", "0.5x", "2x", "MuJoCo")), head
     (row,) = [
         [c.strip() for c in re.split(r"[│|]", line)][1:-1]
         for line in table
@@ -438,9 +438,9 @@ def test_bench_command_prints_the_perturbed_replays(tmp_path: Path) -> None:
     assert rec["solved"], rec
     want = [
         f"{int(bool(rec[f'executes_{n}']))}/1"
-        for n in ("support_0.5x", "support_2x", "contact_0.5x")
+        for n in ("support_0.5x", "support_2x", "contact_0.5x", "mujoco_contacts")
     ]
-    assert row[8:11] == want, row
+    assert row[8:12] == want, row
 
 
 def test_bench_command_rejects_a_broken_task_before_running(tmp_path: Path) -> None:

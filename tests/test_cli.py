@@ -811,6 +811,13 @@ def test_simulate_reports_a_plan_that_does_not_execute(strat: Invoke, tmp_path: 
     as_json = strat("simulate", out, "--json", "--support-friction-scale", "0.5")
     data = json.loads(as_json.stdout)
     assert data["executes"] is False and data["physics"]["support_friction"] == 0.15
+    # `strat bench --perturb`'s replay under MuJoCo's own contact model sets those keys
+    from stratcli.bench import PERTURBED
+    from stratcli.simulate import simulate_file
+
+    keys = PERTURBED["mujoco_contacts"][2]
+    physics = simulate_file(out, physics=keys).physics
+    assert physics["contact_time_constant"] == 0.02 and physics["noslip"] is False
 
 
 def test_simulate_refuses_a_plan_with_no_object(strat: Invoke, solved_plan: Path) -> None:
