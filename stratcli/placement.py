@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from scipy.spatial import cKDTree
 
 from stratcli.config import PlannerConfig
 from stratcli.distance import GEOM_BOX, Geometry, kinematics
@@ -124,11 +125,10 @@ class Placement:
             g = self.topo.robot_side(i)[1]
             local = self.topo.in_frame(body[i], g).mean(axis=0) if g else np.zeros(3)
             pts = xpos[:, j] + xmat[:, j] @ local
-            gap = np.linalg.norm(pts[:, None] - pts[None], axis=2)
-            np.fill_diagonal(gap, np.inf)
-            clouds[i] = Reach(
-                xpos[:, j].copy(), xmat[:, j].copy(), float(np.median(gap.min(axis=1))), qs
-            )
+            # each sample's nearest other sample by a k-d tree: the same distances as
+            # the all-pairs matrix, without its (K, K, 3) temporaries
+            gap = cKDTree(pts).query(pts, k=2)[0][:, 1]
+            clouds[i] = Reach(xpos[:, j].copy(), xmat[:, j].copy(), float(np.median(gap)), qs)
         return clouds
 
     def standoff(self, q: np.ndarray, pairs: tuple[int, ...], gap: float) -> np.ndarray:
