@@ -17,6 +17,7 @@ from scipy.spatial import cKDTree
 
 from stratcli.config import PlannerConfig
 from stratcli.distance import GEOM_BOX, Geometry, kinematics
+from stratcli.draws import pick
 from stratcli.linalg import solve3, solve_psd
 from stratcli.metric import Metric
 from stratcli.projection import Projection, Projector
@@ -334,7 +335,7 @@ class Placement:
             w *= within
         if w.sum() <= 0:
             return None
-        k = int(rng.choice(len(P), p=w / w.sum()))
+        k = pick(rng, w / w.sum())
         if second is not None and partner_out is not None:
             partner_out.append(second[k])
         return P[k]

@@ -81,6 +81,7 @@ class Projector:
         self.offset = offset
         self.lower = lower
         self.upper = upper
+        self._lower_tol, self._upper_tol = lower - 1e-9, upper + 1e-9
         self.limited = np.isfinite(lower) | np.isfinite(upper)
         self.winv = winv
         self.rejected = 0  # projections that did not converge, for the stats
@@ -117,12 +118,14 @@ class Projector:
 
     def clip(self, q: np.ndarray) -> np.ndarray:
         """q with limited coordinates clipped into their range (in place)."""
-        np.clip(q, self.lower, self.upper, out=q)
+        # two ufuncs, not np.clip: the same values, without its dispatch at this size
+        np.maximum(q, self.lower, out=q)
+        np.minimum(q, self.upper, out=q)
         return q
 
     def within_limits(self, q: np.ndarray) -> bool:
         """Whether every limited coordinate is inside its range."""
-        return bool(np.all(q >= self.lower - 1e-9) and np.all(q <= self.upper + 1e-9))
+        return bool((q >= self._lower_tol).all() and (q <= self._upper_tol).all())
 
     def advance(
         self,

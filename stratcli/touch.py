@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from stratcli.config import PlannerConfig
+from stratcli.draws import picks
 from stratcli.interface import Space
 from stratcli.tree import Segment, State, Tree
 
@@ -124,8 +125,7 @@ class Touch:
         """
         k = min(k, len(pool))
         w = np.array([(self.pair_hits[p] + 1.0) / (self.pair_tries[p] + 2.0) for p in pool])
-        picks = self.rng.choice(len(pool), size=k, replace=False, p=w / w.sum())
-        return [int(pool[i]) for i in picks]
+        return [int(pool[i]) for i in picks(self.rng, w / w.sum(), k)]
 
     def _free_support(self, node: State) -> tuple[int, np.ndarray, list[int]]:
         """What a touch from `node` may place: how many contacts it needs, the robot's
