@@ -26,6 +26,8 @@ def picks(rng: np.random.Generator, p: np.ndarray, k: int) -> list[int]:
     positive): `rng.choice(len(p), size=k, replace=False, p=p)`."""
     if k == 1:
         return [pick(rng, p)]
+    if np.count_nonzero(p > 0.0) < k:
+        raise ValueError(f"{k} distinct picks need {k} positive weights: {p}")
     p = p.copy()
     found: list[int] = []
     while len(found) < k:

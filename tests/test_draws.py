@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from stratcli.draws import pick, picks
 
@@ -42,3 +43,8 @@ def test_picks_never_repeat_and_skip_zero_weights() -> None:
     for _ in range(200):
         got = picks(rng, p, 3)
         assert sorted(got) == [1, 3, 4]
+
+
+def test_picks_refuse_more_picks_than_positive_weights() -> None:
+    with pytest.raises(ValueError, match="positive weights"):
+        picks(np.random.default_rng(0), np.array([0.0, 1.0, 0.0]), 2)
