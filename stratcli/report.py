@@ -418,7 +418,8 @@ def _footnotes(rows: Sequence[Row], results_dir: Path) -> list[str]:
         "Executes with the physics perturbed (`strat bench --perturb`: each solved plan "
         "replayed again with the support's friction (the table's under a planar object, "
         "the pivot's for an object on a pivot) at 0.5x and at 2x, with the contact "
-        "friction at 0.5x, and with MuJoCo's own contact model, a 0.02 s time constant and "
+        "friction at 0.5x, and with MuJoCo's own contact model, a "
+        f"{PERTURBED['mujoco_contacts'][2]['contact_time_constant']:g} s time constant and "
         "no no-slip pass): ",
         [
             f"{r.task} " + ", ".join(f"{perturbed_label(n)} {k}/{m}" for n, k, m in r.perturbed)
