@@ -488,6 +488,22 @@ class Geometry:
             n = touch_normal(self.model, self.data, self._g1_list[k], self._g2_list[k])
         return p1.copy(), p2.copy(), n
 
+    def witness_among(self, gps: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Witness points (p1, p2) of the nearest of the geom pairs `gps` at the state
+        evaluated last: those it left beyond their cut-off queried anew, into a buffer of
+        this call's own, so that nothing `evaluate` holds changes."""
+        m, d = self.model, self.data
+        best, row = math.inf, self.fromto[gps[0]]
+        for k in gps:
+            if self.queried[k] and self.phi_gp[k] < self.cut_gp[k]:
+                dk, rk = float(self.phi_gp[k]), self.fromto[k]
+            else:
+                rk = np.zeros(6)
+                dk = mujoco.mj_geomDistance(m, d, self._g1_list[k], self._g2_list[k], np.inf, rk)
+            if dk < best:
+                best, row = dk, rk
+        return row[:3].copy(), row[3:].copy()
+
     def point_jacobian(
         self, body: int, point: np.ndarray, out: np.ndarray | None = None
     ) -> np.ndarray:

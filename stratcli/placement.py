@@ -89,6 +89,7 @@ class Placement:
         self.contact_tol = cfg.contact_tol
         self.offset = 0.5 * cfg.contact_tol
         self._reach = self._reach_clouds()
+        self._tips = [self._tip_geom_pairs(i) for i in range(len(self.pairs))]
 
     def _reach_clouds(self, samples: int = 512) -> list[Reach | None]:
         """Per contact pair between robot and object, where its robot body can be
@@ -131,6 +132,29 @@ class Placement:
             gap = cKDTree(pts).query(pts, k=2)[0][:, 1]
             clouds[i] = Reach(xpos[:, j].copy(), xmat[:, j].copy(), float(np.median(gap)), qs)
         return clouds
+
+    def _tip_geom_pairs(self, pair: int) -> list[int] | None:
+        """The geom pairs of a contact pair whose robot geom lies on a body at the end of
+        its side's chain (a locked finger, not the hand it is attached to); None where
+        every robot geom does, or the pair has no object side."""
+        if not self.object_side[pair] or not self.robot_pair[pair]:
+            return None
+        m, geo = self.model, self.geo
+        ks = geo.geom_pair_of(np.array([pair]))[0].tolist()
+        geoms = (geo.g1 if self.object_side[pair] == 2 else geo.g2)[ks].tolist()
+        bodies = {int(m.geom_bodyid[g]) for g in geoms}
+
+        def above(b: int) -> set[int]:
+            out = set()
+            while b > 0:
+                b = int(m.body_parentid[b])
+                out.add(b)
+            return out
+
+        inner = set().union(*(above(b) for b in bodies)) & bodies
+        if not inner:
+            return None
+        return [k for k, g in zip(ks, geoms, strict=True) if int(m.geom_bodyid[g]) not in inner]
 
     def standoff(self, q: np.ndarray, pairs: tuple[int, ...], gap: float) -> np.ndarray:
         """q with the robot backed off so that each of `pairs` has about `gap` [m].
@@ -191,6 +215,14 @@ class Placement:
         geo = self.geo
         self.proj.evaluate(q)
         b_obj, _p_obj, b_rob, p_rob = self.topo.contact_points(pair)
+        tips = self._tips[pair]
+        if tips:
+            # a hand's locked fingers touch, not the housing behind them: pinned to a low
+            # face, a point of the housing drives the fingers into what lies below, and
+            # the settle lands on the object's edge, where the cone refuses the push
+            # (docs/experiments/2026-12-25-fingers-not-housing.md)
+            p1, p2 = geo.witness_among(tips)
+            p_rob = p1 if self.object_side[pair] == 2 else p2
         l_rob = geo.to_local(b_rob, p_rob)
         obj = np.zeros(self.nv)
         obj[self.object_cols] = desired[self.object_cols]

@@ -522,6 +522,38 @@ def test_attached_bodies_join_the_hand_side(space: StratifiedSpace) -> None:
         assert np.allclose(world, d.geom_xpos[fingers], atol=1e-9)
 
 
+def test_a_hand_pair_is_placed_by_its_fingers_not_the_housing(space: StratifiedSpace) -> None:
+    """The hand pair's placements pin a point of a locked finger (the bodies at the end of
+    the side's chain), the nearest such point at the configuration, never the housing's;
+    a pair of one body pins its nearest point as before."""
+    m, geo = space.model, space.geo
+    hand_pair = next(i for i, p in enumerate(space.pairs) if p.name == "push_hand")
+    link_pair = next(i for i, p in enumerate(space.pairs) if p.body1 == "link7" and p.contact)
+    placement = space.placement
+    assert placement._tip_geom_pairs(link_pair) is None
+    tips = placement._tip_geom_pairs(hand_pair)
+    assert tips
+    owners = {m.body(int(m.geom_bodyid[int(geo.g1[k])])).name for k in tips}
+    assert owners == {"left_finger", "right_finger"}
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q = space.random_config(rng, space.start_q)
+        geo.set_qpos(q)
+        phi = geo.evaluate().copy()
+        p1, p2 = geo.witness_among(tips)
+        # the nearest of the fingers' geom pairs, queried one by one without a cut-off
+        best = min(
+            tips,
+            key=lambda k: mujoco.mj_geomDistance(
+                m, geo.data, int(geo.g1[k]), int(geo.g2[k]), np.inf, None
+            ),
+        )
+        ft = np.zeros(6)
+        mujoco.mj_geomDistance(m, geo.data, int(geo.g1[best]), int(geo.g2[best]), np.inf, ft)
+        assert np.allclose(p1, ft[:3], atol=1e-9) and np.allclose(p2, ft[3:], atol=1e-9)
+        assert np.array_equal(geo.evaluate(), phi)  # the evaluation left as it was
+
+
 def test_attached_needs_locked_joints_and_one_body() -> None:
     def unlocked(data: dict) -> None:  # type: ignore[type-arg]
         del data["lock"]["finger_joint1"]
