@@ -18,7 +18,15 @@ import numpy as np
 
 from stratcli.scene import PairSpec
 
-__all__ = ["Geometry", "kinematics", "JOINT_HINGE", "JOINT_SLIDE", "JOINT_BALL", "GEOM_BOX"]
+__all__ = [
+    "Geometry",
+    "kinematics",
+    "witness_among",
+    "JOINT_HINGE",
+    "JOINT_SLIDE",
+    "JOINT_BALL",
+    "GEOM_BOX",
+]
 
 _PLANE = int(mujoco.mjtGeom.mjGEOM_PLANE)
 _HFIELD = int(mujoco.mjtGeom.mjGEOM_HFIELD)
@@ -488,22 +496,6 @@ class Geometry:
             n = touch_normal(self.model, self.data, self._g1_list[k], self._g2_list[k])
         return p1.copy(), p2.copy(), n
 
-    def witness_among(self, gps: list[int]) -> tuple[np.ndarray, np.ndarray]:
-        """Witness points (p1, p2) of the nearest of the geom pairs `gps` at the state
-        evaluated last: those it left beyond their cut-off queried anew, into a buffer of
-        this call's own, so that nothing `evaluate` holds changes."""
-        m, d = self.model, self.data
-        best, row = math.inf, self.fromto[gps[0]]
-        for k in gps:
-            if self.queried[k] and self.phi_gp[k] < self.cut_gp[k]:
-                dk, rk = float(self.phi_gp[k]), self.fromto[k]
-            else:
-                rk = np.zeros(6)
-                dk = mujoco.mj_geomDistance(m, d, self._g1_list[k], self._g2_list[k], np.inf, rk)
-            if dk < best:
-                best, row = dk, rk
-        return row[:3].copy(), row[3:].copy()
-
     def point_jacobian(
         self, body: int, point: np.ndarray, out: np.ndarray | None = None
     ) -> np.ndarray:
@@ -551,6 +543,23 @@ class Geometry:
         out = np.zeros(self.model.nv)
         mujoco.mj_differentiatePos(self.model, out, 1.0, q1, q2)
         return out
+
+
+def witness_among(geo: Geometry, gps: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """Witness points (p1, p2) of the nearest of the geom pairs `gps` at the state `geo`
+    evaluated last: those it left beyond their cut-off queried anew, into a buffer of
+    this call's own, so that nothing `evaluate` holds changes."""
+    m, d = geo.model, geo.data
+    best, row = math.inf, geo.fromto[gps[0]]
+    for k in gps:
+        if geo.queried[k] and geo.phi_gp[k] < geo.cut_gp[k]:
+            dk, rk = float(geo.phi_gp[k]), geo.fromto[k]
+        else:
+            rk = np.zeros(6)
+            dk = mujoco.mj_geomDistance(m, d, geo._g1_list[k], geo._g2_list[k], np.inf, rk)
+        if dk < best:
+            best, row = dk, rk
+    return row[:3].copy(), row[3:].copy()
 
 
 def _sweep_gaps(geo: Geometry) -> tuple[np.ndarray, Callable[[list[int]], list[float]]]:

@@ -16,14 +16,14 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from stratcli.config import PlannerConfig
-from stratcli.distance import GEOM_BOX, Geometry, kinematics
+from stratcli.distance import GEOM_BOX, Geometry, kinematics, witness_among
 from stratcli.draws import pick
 from stratcli.linalg import solve3, solve_psd
 from stratcli.metric import Metric
 from stratcli.projection import Projection, Projector
 from stratcli.topology import Topology
 
-__all__ = ["Reach", "Placement"]
+__all__ = ["Reach", "Placement", "reach_clouds"]
 
 # a box's six faces: the axis of each, its sign, and its row (+x, -x, +y, -y, +z, -z)
 _FACE_AXES = np.repeat(np.arange(3), 2)
@@ -65,6 +65,49 @@ def on_surface(geo: Geometry, boxes: list[int], X: np.ndarray, offset: float) ->
     return near & ~inside
 
 
+def reach_clouds(topo: Topology, metric: Metric, samples: int = 512) -> list[Reach | None]:
+    """Per contact pair between robot and object, where its robot body can be
+    (`Reach`, from `samples` robot configurations drawn within the joint limits, a
+    fixed draw); None for other pairs.
+
+    A point of the body can be put at a surface point only if some sampled frame puts
+    it within about the sampling's spacing: a fingertip's pad cannot reach the far side
+    of the cube (`Placement._face_point`), and the sampled posture that comes nearest is where
+    its inverse kinematics starts again when it fails from the node's (`Placement.place_contact`).
+    """
+    m = topo.model
+    clouds: list[Reach | None] = [None] * len(topo.pairs)
+    todo = [
+        i
+        for i, p in enumerate(topo.pairs)
+        if p.contact and topo.object_side[i] and topo.robot_pair[i]
+    ]
+    if not todo:
+        return clouds
+    body = {i: topo.robot_side(i)[0] for i in todo}
+    bodies = sorted(set(body.values()))
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(0)
+    qs = np.zeros((samples, topo.nq))
+    xpos = np.zeros((samples, len(bodies), 3))
+    xmat = np.zeros((samples, len(bodies), 3, 3))
+    for k in range(samples):
+        qs[k] = metric.random_config(rng, topo.start_q)
+        kinematics(m, qs[k], d)
+        xpos[k] = d.xpos[bodies]
+        xmat[k] = d.xmat[bodies].reshape(-1, 3, 3)
+    for i in todo:
+        j = bodies.index(body[i])
+        g = topo.robot_side(i)[1]
+        local = topo.in_frame(body[i], g).mean(axis=0) if g else np.zeros(3)
+        pts = xpos[:, j] + xmat[:, j] @ local
+        # each sample's nearest other sample by a k-d tree: the same distances as
+        # the all-pairs matrix, without its (K, K, 3) temporaries
+        gap = cKDTree(pts).query(pts, k=2)[0][:, 1]
+        clouds[i] = Reach(xpos[:, j].copy(), xmat[:, j].copy(), float(np.median(gap)), qs)
+    return clouds
+
+
 class Placement:
     """Contact placement on the object's box geoms, by pin and settle.
 
@@ -88,73 +131,8 @@ class Placement:
         self.weights = metric.weights
         self.contact_tol = cfg.contact_tol
         self.offset = 0.5 * cfg.contact_tol
-        self._reach = self._reach_clouds()
-        self._tips = [self._tip_geom_pairs(i) for i in range(len(self.pairs))]
-
-    def _reach_clouds(self, samples: int = 512) -> list[Reach | None]:
-        """Per contact pair between robot and object, where its robot body can be
-        (`Reach`, from `samples` robot configurations drawn within the joint limits, a
-        fixed draw); None for other pairs.
-
-        A point of the body can be put at a surface point only if some sampled frame puts
-        it within about the sampling's spacing: a fingertip's pad cannot reach the far side
-        of the cube (`_face_point`), and the sampled posture that comes nearest is where
-        its inverse kinematics starts again when it fails from the node's (`place_contact`).
-        """
-        m = self.model
-        clouds: list[Reach | None] = [None] * len(self.pairs)
-        todo = [
-            i
-            for i, p in enumerate(self.pairs)
-            if p.contact and self.object_side[i] and self.robot_pair[i]
-        ]
-        if not todo:
-            return clouds
-        body = {i: self.topo.robot_side(i)[0] for i in todo}
-        bodies = sorted(set(body.values()))
-        d = mujoco.MjData(m)
-        rng = np.random.default_rng(0)
-        qs = np.zeros((samples, self.nq))
-        xpos = np.zeros((samples, len(bodies), 3))
-        xmat = np.zeros((samples, len(bodies), 3, 3))
-        for k in range(samples):
-            qs[k] = self.metric.random_config(rng, self.start_q)
-            kinematics(m, qs[k], d)
-            xpos[k] = d.xpos[bodies]
-            xmat[k] = d.xmat[bodies].reshape(-1, 3, 3)
-        for i in todo:
-            j = bodies.index(body[i])
-            g = self.topo.robot_side(i)[1]
-            local = self.topo.in_frame(body[i], g).mean(axis=0) if g else np.zeros(3)
-            pts = xpos[:, j] + xmat[:, j] @ local
-            # each sample's nearest other sample by a k-d tree: the same distances as
-            # the all-pairs matrix, without its (K, K, 3) temporaries
-            gap = cKDTree(pts).query(pts, k=2)[0][:, 1]
-            clouds[i] = Reach(xpos[:, j].copy(), xmat[:, j].copy(), float(np.median(gap)), qs)
-        return clouds
-
-    def _tip_geom_pairs(self, pair: int) -> list[int] | None:
-        """The geom pairs of a contact pair whose robot geom lies on a body at the end of
-        its side's chain (a locked finger, not the hand it is attached to); None where
-        every robot geom does, or the pair has no object side."""
-        if not self.object_side[pair] or not self.robot_pair[pair]:
-            return None
-        m, geo = self.model, self.geo
-        ks = geo.geom_pair_of(np.array([pair]))[0].tolist()
-        geoms = (geo.g1 if self.object_side[pair] == 2 else geo.g2)[ks].tolist()
-        bodies = {int(m.geom_bodyid[g]) for g in geoms}
-
-        def above(b: int) -> set[int]:
-            out = set()
-            while b > 0:
-                b = int(m.body_parentid[b])
-                out.add(b)
-            return out
-
-        inner = set().union(*(above(b) for b in bodies)) & bodies
-        if not inner:
-            return None
-        return [k for k, g in zip(ks, geoms, strict=True) if int(m.geom_bodyid[g]) not in inner]
+        self._reach = reach_clouds(topo, metric)
+        self._tips = [topo.tip_geom_pairs(i) for i in range(len(self.pairs))]
 
     def standoff(self, q: np.ndarray, pairs: tuple[int, ...], gap: float) -> np.ndarray:
         """q with the robot backed off so that each of `pairs` has about `gap` [m].
@@ -221,7 +199,7 @@ class Placement:
             # face, a point of the housing drives the fingers into what lies below, and
             # the settle lands on the object's edge, where the cone refuses the push
             # (docs/experiments/2026-12-25-fingers-not-housing.md)
-            p1, p2 = geo.witness_among(tips)
+            p1, p2 = witness_among(geo, tips)
             p_rob = p1 if self.object_side[pair] == 2 else p2
         l_rob = geo.to_local(b_rob, p_rob)
         obj = np.zeros(self.nv)
@@ -295,7 +273,7 @@ class Placement:
         another box (where two boxes join) are skipped; points nearer than `clearance`
         [m] to a static box (a table, an obstacle) are less likely, as the robot body
         that touches there would meet it, and so are points the robot body's point
-        `robot_point` (in its frame) is not seen to reach (`_reach_clouds`), in proportion to
+        `robot_point` (in its frame) is not seen to reach (`reach_clouds`), in proportion to
         how far out. With `partner` (a world vector: where a second point of the same
         rigid robot body lies from the first), only points with a second one on the
         object's surface at that distance along the face count, and the second is

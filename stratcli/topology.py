@@ -135,6 +135,29 @@ class Topology:
             return int(self.geo.body1[pair]), list(p.geom_ids1)
         return int(self.geo.body2[pair]), list(p.geom_ids2)
 
+    def tip_geom_pairs(self, pair: int) -> list[int] | None:
+        """The geom pairs of a contact pair whose robot geom lies on a body at the end of
+        its side's chain (a locked finger, not the hand it is attached to); None where
+        every robot geom does, or the pair has no object side."""
+        if not self.object_side[pair] or not self.robot_pair[pair]:
+            return None
+        m, geo = self.model, self.geo
+        ks = geo.geom_pair_of(np.array([pair]))[0].tolist()
+        geoms = (geo.g1 if self.object_side[pair] == 2 else geo.g2)[ks].tolist()
+        bodies = {int(m.geom_bodyid[g]) for g in geoms}
+
+        def above(b: int) -> set[int]:
+            out = set()
+            while b > 0:
+                b = int(m.body_parentid[b])
+                out.add(b)
+            return out
+
+        inner = set().union(*(above(b) for b in bodies)) & bodies
+        if not inner:
+            return None
+        return [k for k, g in zip(ks, geoms, strict=True) if int(m.geom_bodyid[g]) not in inner]
+
     def object_geoms(self, pair: int) -> tuple[int, ...]:
         """The geoms of a pair's object side (() when neither side is the object)."""
         side = self.object_side[pair]

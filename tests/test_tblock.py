@@ -8,6 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from stratcli.distance import witness_among
 from stratcli.planner import Planner
 from stratcli.projection import Projection
 from stratcli.scene import load_scene
@@ -529,9 +530,8 @@ def test_a_hand_pair_is_placed_by_its_fingers_not_the_housing(space: StratifiedS
     m, geo = space.model, space.geo
     hand_pair = next(i for i, p in enumerate(space.pairs) if p.name == "push_hand")
     link_pair = next(i for i, p in enumerate(space.pairs) if p.body1 == "link7" and p.contact)
-    placement = space.placement
-    assert placement._tip_geom_pairs(link_pair) is None
-    tips = placement._tip_geom_pairs(hand_pair)
+    assert space.topo.tip_geom_pairs(link_pair) is None
+    tips = space.topo.tip_geom_pairs(hand_pair)
     assert tips
     owners = {m.body(int(m.geom_bodyid[int(geo.g1[k])])).name for k in tips}
     assert owners == {"left_finger", "right_finger"}
@@ -540,7 +540,7 @@ def test_a_hand_pair_is_placed_by_its_fingers_not_the_housing(space: StratifiedS
         q = space.random_config(rng, space.start_q)
         geo.set_qpos(q)
         phi = geo.evaluate().copy()
-        p1, p2 = geo.witness_among(tips)
+        p1, p2 = witness_among(geo, tips)
         # the nearest of the fingers' geom pairs, queried one by one without a cut-off
         best = min(
             tips,
