@@ -19,6 +19,7 @@ from typing import Any
 from stratcli import __version__
 from stratcli.errors import StratError
 from stratcli.fileio import append_line_atomic, check_writable
+from stratcli.perturb import PERTURBED, perturbed_label
 from stratcli.plan import check_outputs, scene_file_name
 
 __all__ = [
@@ -50,23 +51,6 @@ class TrialSpec:
     time_limit: float | None = None
     simulate: bool = True  # replay a solved plan under MuJoCo dynamics (`strat simulate`)
     perturb: bool = False  # ... and again under each perturbed physics of `PERTURBED`
-
-
-# what a plan is replayed under with `perturb`, by name: friction scales (support,
-# contact) and physics keys set; the last is MuJoCo's own contact model (its default time
-# constant, no no-slip pass), as a replay written apart from this one may well use
-PERTURBED: dict[str, tuple[float, float, dict[str, float | bool]]] = {
-    "support_0.5x": (0.5, 1.0, {}),
-    "support_2x": (2.0, 1.0, {}),
-    "contact_0.5x": (1.0, 0.5, {}),
-    "mujoco_contacts": (1.0, 1.0, {"contact_time_constant": 0.02, "noslip": False}),
-}
-
-
-def perturbed_label(name: str) -> str:
-    """A perturbation's name as a reader says it: "support_0.5x" -> "support 0.5x",
-    "mujoco_contacts" -> "MuJoCo contacts"."""
-    return name.replace("_", " ").replace("mujoco", "MuJoCo")
 
 
 # the plan stats each trial record carries beside its time

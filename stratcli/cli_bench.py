@@ -15,6 +15,9 @@ from rich.table import Table
 
 from stratcli.cli_shared import console, fail, require
 from stratcli.errors import StratError
+from stratcli.perturb import PERTURBED
+
+_MUJOCO = PERTURBED["mujoco_contacts"][2]  # MuJoCo's own contact model, as --help states it
 
 
 def bench(
@@ -58,7 +61,8 @@ def bench(
         typer.Option(
             help="replay it also with the support's friction (the table's, or a pivot's) "
             "at 0.5x and 2x, the contact friction at 0.5x, and MuJoCo's own contact model "
-            "(physics.contact_time_constant 0.02, physics.noslip false): a column each in "
+            f"(physics.contact_time_constant {_MUJOCO['contact_time_constant']:g}, "
+            f"physics.noslip {str(_MUJOCO['noslip']).lower()}): a column each in "
             "the table printed at the end; `strat report` counts them under its table"
         ),
     ] = False,

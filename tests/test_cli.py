@@ -186,6 +186,15 @@ def test_time_limit_help_shows_its_unit(strat: Invoke, command: str) -> None:
     assert "limit [s]" in text, text
 
 
+def test_bench_help_states_the_perturbed_contact_model_the_bench_uses(strat: Invoke) -> None:
+    from stratcli.perturb import PERTURBED
+
+    keys = PERTURBED["mujoco_contacts"][2]
+    text = flat(strat("bench", "--help"))
+    assert f"physics.contact_time_constant {keys['contact_time_constant']:g}," in text, text
+    assert f"physics.noslip {str(keys['noslip']).lower()})" in text, text
+
+
 # ---------------------------------------------------------------------------------------
 # plan and check, the happy path
 
