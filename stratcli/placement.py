@@ -280,9 +280,10 @@ class Placement:
         appended to `partner_out`. None if no point pushes."""
         geo, m = self.geo, self.model
         c0 = geo.data.xpos[body]
-        # the point velocity of a rigid body is affine in the point: four Jacobians give it
+        # the point velocity of a rigid body is affine in the point: v0 + w x (p - c0)
         v0 = geo.point_jacobian(body, c0) @ motion
-        A = np.stack([geo.point_jacobian(body, c0 + e) @ motion - v0 for e in np.eye(3)], axis=1)
+        wx, wy, wz = (geo.rotation_jacobian(body) @ motion).tolist()
+        A = np.array([[0.0, -wz, wy], [wz, 0.0, -wx], [-wy, wx, 0.0]])
         frames = [
             (geo.data.geom_xpos[g], geo.data.geom_xmat[g].reshape(3, 3), m.geom_size[g])
             for g in boxes

@@ -554,6 +554,29 @@ def test_a_hand_pair_is_placed_by_its_fingers_not_the_housing(space: StratifiedS
         assert np.array_equal(geo.evaluate(), phi)  # the evaluation left as it was
 
 
+def test_the_objects_point_velocity_is_its_twist_at_the_point(space: StratifiedSpace) -> None:
+    """`_face_point` scores face points by the object's point velocity, taken as
+    v0 + w x (p - c0) from the body's rotation Jacobian: the same as each point's own
+    translational Jacobian, and as a finite difference of the point's position."""
+    geo, rng = space.geo, np.random.default_rng(5)
+    body = space.model.body("tblock").id
+    for _ in range(5):
+        q = space.random_config(rng, space.start_q)
+        motion = np.zeros(space.nv)
+        motion[space.object_cols] = rng.normal(size=len(space.object_cols))
+        geo.set_qpos(q)
+        c0 = geo.data.xpos[body].copy()
+        p = c0 + rng.normal(scale=0.05, size=3)
+        w = geo.rotation_jacobian(body) @ motion
+        v = geo.point_jacobian(body, c0) @ motion + np.cross(w, p - c0)
+        assert np.allclose(v, geo.point_jacobian(body, p) @ motion, atol=1e-12)
+        local = geo.to_local(body, p)
+        eps = 1e-6
+        geo.set_qpos(geo.integrate(q, eps * motion))
+        fd = (geo.to_world(body, local) - p) / eps
+        assert np.allclose(v, fd, atol=1e-5)
+
+
 def test_attached_needs_locked_joints_and_one_body() -> None:
     def unlocked(data: dict) -> None:  # type: ignore[type-arg]
         del data["lock"]["finger_joint1"]
